@@ -24,12 +24,16 @@ from pathlib import Path
 
 PHI_PAPER_L_PER_N13 = 40.0 / 1000 ** (1 / 3)  # L = 40 for N = 1000: phi = 0.0654
 
+#: every timed repetition lasts at least this long (sub-runs are added until it does)
+MIN_WALL_S = 0.3
+
 CASES = {
-    # name: (N, eps, replicas, threads, collisions per replica per repetition)
+    # name: (N, eps, replicas, threads, collisions per replica per sub-run)
     "paper-eps0.8": (1000, 0.8, 1, 1, 300_000),
-    "elastic-1e3": (1000, 1.0, 1, 1, 1_000_000),
-    "elastic-1e5": (100_000, 1.0, 1, 1, 1_000_000),
-    "elastic-1e6": (1_000_000, 1.0, 1, 1, 1_000_000),
+    "elastic-1e3": (1000, 1.0, 1, 1, 500_000),
+    "elastic-1e4": (10_000, 1.0, 1, 1, 500_000),
+    "elastic-1e5": (100_000, 1.0, 1, 1, 500_000),
+    "elastic-1e6": (1_000_000, 1.0, 1, 1, 300_000),
     "ensemble64-1thread": (1000, 0.8, 64, 1, 40_000),
     "ensemble64-2threads": (1000, 0.8, 64, 2, 40_000),
 }
@@ -90,20 +94,26 @@ def _measure(name: str, repeats: int, cell_factor: float) -> dict:
     tau_c = collision_time(n, box.box_length, box.radius, box.mass, 1.0)
     runs = []
     for rep in range(repeats):
-        eng.initialize(1.0, "random", seed=rep + 1)
-        s0 = eng.snapshot(0.0)
-        # eps = 0.8 cools, so its collision rate falls: run a fixed span of time
-        # that holds ~target collisions at the initial rate.
+        # eps = 0.8 cools, so its collision rate falls: a sub-run is a fixed span of
+        # time that holds ~target collisions at the initial rate, capped at 2 tau0;
+        # fresh sub-runs (new seeds, set-up untimed) are added until the repetition
+        # has run for MIN_WALL_S.
         span = target / (n / 2 / tau_c)
         if eps < 1.0:
             span = min(span, 2.0 * 31.8)
-        w0 = time.perf_counter()
-        eng.advance(span)
-        wall = time.perf_counter() - w0
-        s1 = eng.snapshot(span)
-        coll = int((s1.n_collisions - s0.n_collisions).sum())
-        cross = int((s1.n_crossings - s0.n_crossings).sum())
-        runs.append(dict(wall_s=wall, collisions=coll, crossings=cross,
+        wall = 0.0
+        coll = cross = sub = 0
+        while wall < MIN_WALL_S:
+            eng.initialize(1.0, "random", seed=1 + rep + 1000 * sub)
+            s0 = eng.snapshot(0.0)
+            w0 = time.perf_counter()
+            eng.advance(span)
+            wall += time.perf_counter() - w0
+            s1 = eng.snapshot(span)
+            coll += int((s1.n_collisions - s0.n_collisions).sum())
+            cross += int((s1.n_crossings - s0.n_crossings).sum())
+            sub += 1
+        runs.append(dict(wall_s=wall, sub_runs=sub, collisions=coll, crossings=cross,
                          collisions_per_s=coll / wall, events_per_s=(coll + cross) / wall))
     med = {k: statistics.median(r[k] for r in runs) for k in ("collisions_per_s", "events_per_s")}
     return dict(case=name, n_particles=n, restitution=eps, replicas=replicas, threads=threads,
@@ -136,6 +146,9 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path) -> list[dict]:
         for name in cases:
             results.append(_child(name, repeats, cell_factor, cache))
         sbm = [_child(name, repeats, cell_factor, cache) for name in SBM_CASES]
+    for r in results:  # the report reads every figure from the results list
+        r["compile_cold_s"] = cold["compile_s"]
+        r["compile_warm_s"] = warm["compile_s"]
     doc = dict(host=platform.node(), machine=platform.machine(), cpus=os.cpu_count(),
                python=platform.python_version(), date=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                compile_cold_s=cold["compile_s"], compile_warm_s=warm["compile_s"],
@@ -168,6 +181,13 @@ def table(doc: dict) -> str:
             lines.append(f"  {r['integrator']:6} {r['particle_steps_per_s']:.3g} "
                          f"({r['particle_steps_per_s_min']:.3g}-{r['particle_steps_per_s_max']:.3g})")
     by = {r["case"]: r for r in doc["results"]}
+    sizes = [by[c] for c in ("elastic-1e3", "elastic-1e4", "elastic-1e5", "elastic-1e6") if c in by]
+    if len(sizes) > 1:
+        lines.append("")
+        lines.append("cost per collision against N (elastic, 1 thread), relative to N = "
+                     f"{sizes[0]['n_particles']:.0e}: "
+                     + ", ".join(f"{r['n_particles']:.0e}: {r['ns_per_collision'] / sizes[0]['ns_per_collision']:.2f}x"
+                                 for r in sizes))
     if "ensemble64-1thread" in by and "ensemble64-2threads" in by:
         lines.append("")
         lines.append(f"ensemble speed-up, 2 threads / 1 thread: "
