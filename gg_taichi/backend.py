@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import taichi as ti
 
-__all__ = ["ti", "init", "current", "BackendError", "BackendInfo", "ARCHES"]
+__all__ = ["ti", "init", "current", "BackendError", "BackendInfo", "ARCHES", "advise_huge_pages"]
 
 ARCHES = ("auto", "cpu", "cuda", "vulkan", "metal")
 
@@ -127,3 +127,45 @@ def current() -> BackendInfo | None:
 def ensure(arch: str = "cpu", precision: str = "f64") -> BackendInfo:
     """The running backend, starting one with these defaults if none runs yet."""
     return _current if _current is not None else init(arch, precision)
+
+
+_MADV_HUGEPAGE = 14
+_MADV_COLLAPSE = 25  # Linux >= 6.1
+_HUGE = 2 << 20
+
+
+def advise_huge_pages(min_bytes: int = 64 << 20) -> int:
+    """Back the large anonymous mappings of this process (Taichi's field memory
+    pool among them) with 2 MiB transparent huge pages, best effort.
+
+    Random access to 10^6 particles' records misses the TLB on nearly every
+    cache miss; with huge pages (``madvise`` mode of THP, the default of most
+    kernels) the page walks go (issue 8: 1.17x at N = 10^6).  Changes no value:
+    only how memory is mapped.  Linux only; anything else, or a kernel without
+    MADV_COLLAPSE, returns 0.  Returns the bytes collapsed.
+    """
+    import ctypes
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return 0
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.madvise.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+        with open("/proc/self/maps") as f:
+            maps = f.read().splitlines()
+    except (OSError, AttributeError):
+        return 0
+    done = 0
+    for line in maps:
+        parts = line.split()
+        if len(parts) > 5 or not parts[1].startswith("rw"):
+            continue  # file-backed or named ([heap], [stack]) or read-only
+        lo, hi = (int(x, 16) for x in parts[0].split("-"))
+        lo, hi = (lo + _HUGE - 1) & ~(_HUGE - 1), hi & ~(_HUGE - 1)
+        if hi - lo < min_bytes:
+            continue
+        libc.madvise(lo, hi - lo, _MADV_HUGEPAGE)
+        if libc.madvise(lo, hi - lo, _MADV_COLLAPSE) == 0:
+            done += hi - lo
+    return done

@@ -60,6 +60,13 @@ def cell_of_position(x, width, M):
 
 
 @ti.func
+def cells_clear(st: ti.template(), r):
+    """Empty every cell of replica r."""
+    for c in range(st.M * st.M * st.M):
+        st.head[r, c] = -1
+
+
+@ti.func
 def cell_insert(st: ti.template(), r, i, c):
     """Push particle i at the front of cell c's list."""
     h = st.head[r, c]

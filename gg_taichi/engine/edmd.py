@@ -112,6 +112,17 @@ def _offset(o):
 
 
 @ti.func
+def _wrap(c, M):
+    """Cell coordinate c in [-1, M] wrapped into the grid, and the image it crossed (-1, 0, 1)."""
+    k = 0
+    if c < 0:
+        k = -1
+    elif c >= M:
+        k = 1
+    return c - k * M, k
+
+
+@ti.func
 def _face_offset(q, face):
     """The q-th of the 9 cells newly adjacent after crossing ``face`` = 2 d + up."""
     d = face // 2
@@ -179,6 +190,7 @@ class EDMD:
         self._pad = 512 if self.info.arch == "cpu" else 1
         self.stats = RunStats()
         self._initialised = False
+        self._huge = False  # huge pages asked for (large states only, once)
 
     # ------------------------------------------------------------------ kernels' helpers
     @ti.func
@@ -240,23 +252,38 @@ class EDMD:
                     best_k = self.st.ev_k[r, i]
             elif j0 >= 0:
                 face = -1  # the kept candidate went stale: scan everything
-        n_cells = 27 if face < 0 else 9
-        for q in range(n_cells):  # a runtime loop: unrolling the scans bloats compile time
-            o = _offset(q)
-            if face >= 0:  # not a ternary: both arms of one would be evaluated
-                o = _face_offset(q, face)
-            c, shift, ks = self._neighbour(cc, o)
-            j = self.st.head[r, c]
-            while j >= 0:
-                if j != i:
-                    xj = self._position_at(r, j, t) + shift
-                    dt = prediction.pair_collision_dt(xi - xj, vi - self.st.vel[r, j], self._sigma2)
-                    if dt < prediction.INF and t + dt < best:
-                        best = t + dt
-                        partner = j
-                        if ti.static(self.tiny):
-                            best_k = self.st.img[r, i] - self.st.img[r, j] + ks
-                j = self.st.nxt[r, j]
+        # the 27 cells around i (face < 0) or the layer of 9 beyond the crossed face:
+        # nested runtime loops over x, y, z offsets, each wrap computed once per level
+        lo = ti.Vector([-1, -1, -1])
+        hi = ti.Vector([1, 1, 1])
+        if face >= 0:
+            side = 2 * (face % 2) - 1
+            for d in ti.static(range(3)):
+                if face // 2 == d:
+                    lo[d] = side
+                    hi[d] = side
+        L = ti.static(self._L)
+        for ox in range(lo[0], hi[0] + 1):  # runtime loops: unrolling bloats compile time
+            nx, kx = _wrap(cc[0] + ox, M)
+            for oy in range(lo[1], hi[1] + 1):
+                ny, ky = _wrap(cc[1] + oy, M)
+                base = (nx * M + ny) * M
+                for oz in range(lo[2], hi[2] + 1):
+                    nz, kz = _wrap(cc[2] + oz, M)
+                    j = self.st.head[r, base + nz]
+                    if j >= 0:
+                        ks = ti.Vector([kx, ky, kz])
+                        shift = ti.cast(ks, self.fp) * L
+                        while j >= 0:
+                            if j != i:
+                                xj = self._position_at(r, j, t) + shift
+                                dt = prediction.pair_collision_dt(xi - xj, vi - self.st.vel[r, j], self._sigma2)
+                                if dt < prediction.INF and t + dt < best:
+                                    best = t + dt
+                                    partner = j
+                                    if ti.static(self.tiny):
+                                        best_k = self.st.img[r, i] - self.st.img[r, j] + ks
+                            j = self.st.nxt[r, j]
         self.st.col_t[r, i] = best
         self.st.ev_j[r, i] = partner
         if partner >= 0:
@@ -276,6 +303,9 @@ class EDMD:
         self.st.pos[r, i] = self._position_at(r, i, t)
         self.st.tp[r, i] = t
 
+    # Field updates in the event loop are written a = a + b, never a += b: Taichi
+    # compiles += on a field to an atomic (a locked instruction, a CAS loop for
+    # floats), which the serial per-replica loop does not need (issue 8).
     @ti.func
     def _collide(self, r, i, j, t):
         L = ti.static(self._L)
@@ -292,13 +322,13 @@ class EDMD:
         if vn < 0.0:
             eps = restitution(ti.static(self.law.kind), self.st.law_p, -vn)
             dv = (-0.5 * (1.0 + eps) * vn) * n
-            self.st.vel[r, i] += dv
-            self.st.vel[r, j] -= dv
-            self.st.count[r, i] += 1
-            self.st.count[r, j] += 1
-            self.st.n_coll[r] += 1
+            self.st.vel[r, i] = self.st.vel[r, i] + dv
+            self.st.vel[r, j] = self.st.vel[r, j] - dv
+            self.st.count[r, i] = self.st.count[r, i] + 1
+            self.st.count[r, j] = self.st.count[r, j] + 1
+            self.st.n_coll[r] = self.st.n_coll[r] + 1
             if ti.static(self.track_virial):
-                self.st.virial[r] += ti.static(self.box.mass) * dr.dot(dv)
+                self.st.virial[r] = self.st.virial[r] + ti.static(self.box.mass) * dr.dot(dv)
             if ti.static(self.K > 0):
                 k = self.log_n[r]
                 if k < ti.static(self.K):
@@ -309,7 +339,7 @@ class EDMD:
                     self.log_v[r, k] = ti.Vector([vi[0], vi[1], vi[2], vj[0], vj[1], vj[2]])
                     self.log_n[r] = k + 1
         else:  # touching but receding (round-off): no collision, nothing changes
-            self.st.n_stale[r] += 1
+            self.st.n_stale[r] = self.st.n_stale[r] + 1
 
     @ti.func
     def _cross(self, r, i, code, t):
@@ -323,16 +353,16 @@ class EDMD:
             cc[d] += 1
             if cc[d] == M:
                 cc[d] = 0
-                self.st.pos[r, i][d] -= L
-                self.st.img[r, i][d] += 1
+                self.st.pos[r, i][d] = self.st.pos[r, i][d] - L
+                self.st.img[r, i][d] = self.st.img[r, i][d] + 1
         else:
             cc[d] -= 1
             if cc[d] < 0:
                 cc[d] = M - 1
-                self.st.pos[r, i][d] += L
-                self.st.img[r, i][d] -= 1
+                self.st.pos[r, i][d] = self.st.pos[r, i][d] + L
+                self.st.img[r, i][d] = self.st.img[r, i][d] - 1
         cells.cell_insert(self.st, r, i, cells.cell_linear(cc, M))
-        self.st.n_cross[r] += 1
+        self.st.n_cross[r] = self.st.n_cross[r] + 1
 
     # ------------------------------------------------------------------ kernels
     @ti.kernel
@@ -359,7 +389,7 @@ class EDMD:
                 else:
                     j = self.st.ev_j[r, i]
                     if self.st.count[r, j] != self.st.ev_cnt[r, i]:
-                        self.st.n_stale[r] += 1
+                        self.st.n_stale[r] = self.st.n_stale[r] + 1
                     else:
                         self._collide(r, i, j, t)
                         second = j
@@ -385,8 +415,7 @@ class EDMD:
             self.st.n_stale[r] = 0
             self.st.virial[r] = 0.0
             self.log_n[r] = 0
-            for c in range(M * M * M):
-                self.st.head[r, c] = -1
+            cells.cells_clear(self.st, r)
             for i in range(self._N):
                 self.st.tp[r, i] = self.st.t_now[r]
                 self.st.count[r, i] = 0
@@ -440,8 +469,7 @@ class EDMD:
             if random_placement == 0:
                 continue
             self.st.t_now[r] = 0.0
-            for c in range(M * M * M):
-                self.st.head[r, c] = -1
+            cells.cells_clear(self.st, r)
             attempt = ti.i64(0)
             for i in range(self._N):
                 placed = 0
@@ -537,6 +565,13 @@ class EDMD:
                 "use initial.placement: lattice")
         self._rebuild()
         self._initialised = True
+        self._huge_pages()
+
+    def _huge_pages(self) -> None:
+        """Large states: map the field memory with huge pages (speed only; see backend)."""
+        if not self._huge and self.info.arch == "cpu" and self.R * self._N * self.bytes_per_particle > (64 << 20):
+            self._huge = True
+            backend.advise_huge_pages()
 
     def set_state(self, position: np.ndarray, velocity: np.ndarray, t: float = 0.0) -> None:
         """Start all replicas from (R, N, 3) positions (any images) and velocities at time t."""
@@ -545,6 +580,7 @@ class EDMD:
         self._load(position, velocity, float(t))
         self._rebuild()
         self._initialised = True
+        self._huge_pages()
 
     def advance(self, t_stop: float, chunk_events: int | None = None) -> None:
         """Carry out every event with time <= t_stop in every replica.

@@ -33,7 +33,7 @@ virial     (R,)              f64      sum over collisions of r_ij . dp_ij (press
 law_p      (4,)              fp       restitution parameters (see ``restitution``)
 =========  ================  =======  ===================================================
 
-Memory: 128 bytes per particle in f64 plus 4 bytes per cell (plus 12 bytes per
+Memory: 128 bytes per particle in f64 (records of 64 + 32 + 16 bytes, heap 16) plus 4 bytes per cell (plus 12 bytes per
 particle for tiny boxes); ``bytes_per_particle`` reports the exact figure.
 """
 
@@ -48,22 +48,28 @@ class State:
     def __init__(self, replicas: int, n: int, cells_per_side: int, fp, tiny: bool):
         R, N, M = replicas, n, cells_per_side
         self.R, self.N, self.M = R, N, M
-        vec = ti.types.vector(3, fp)
         ivec = ti.types.vector(3, ti.i32)
-        self.pos = ti.field(vec, shape=(R, N))
-        self.vel = ti.field(vec, shape=(R, N))
-        self.tp = ti.field(fp, shape=(R, N))
-        self.img = ti.field(ivec, shape=(R, N))
-        self.cell = ti.field(ti.i32, shape=(R, N))
-        self.nxt = ti.field(ti.i32, shape=(R, N))
-        self.prv = ti.field(ti.i32, shape=(R, N))
+        # Array-of-structures records, one per access pattern (issue 8): a pair test
+        # reads pos, vel, tp and nxt of the partner -- one 64-byte record, one cache
+        # line, instead of four lines of four arrays; the event record (32 bytes)
+        # is read once per event; img and prv only at crossings.
+        self.pos = ti.Vector.field(3, fp)
+        self.vel = ti.Vector.field(3, fp)
+        self.tp = ti.field(fp)
+        self.nxt = ti.field(ti.i32)
+        self.cell = ti.field(ti.i32)
+        ti.root.dense(ti.ij, (R, N)).place(self.pos, self.vel, self.tp, self.nxt, self.cell)
+        self.ev_t = ti.field(fp)
+        self.col_t = ti.field(fp)
+        self.ev_x = ti.field(ti.i32)
+        self.ev_j = ti.field(ti.i32)
+        self.ev_cnt = ti.field(ti.i32)
+        self.count = ti.field(ti.i32)
+        ti.root.dense(ti.ij, (R, N)).place(self.ev_t, self.col_t, self.ev_x, self.ev_j, self.ev_cnt, self.count)
+        self.img = ti.Vector.field(3, ti.i32)
+        self.prv = ti.field(ti.i32)
+        ti.root.dense(ti.ij, (R, N)).place(self.img, self.prv)
         self.head = ti.field(ti.i32, shape=(R, M * M * M))
-        self.count = ti.field(ti.i32, shape=(R, N))
-        self.ev_t = ti.field(fp, shape=(R, N))
-        self.ev_x = ti.field(ti.i32, shape=(R, N))
-        self.col_t = ti.field(fp, shape=(R, N))
-        self.ev_j = ti.field(ti.i32, shape=(R, N))
-        self.ev_cnt = ti.field(ti.i32, shape=(R, N))
         self.ev_k = ti.field(ivec, shape=(R, N) if tiny else (1, 1))
         self.heap = ti.field(ti.i32, shape=(R, N))
         self.heap_t = ti.field(fp, shape=(R, N))
@@ -75,5 +81,7 @@ class State:
         self.virial = ti.field(ti.f64 if fp == ti.f64 else ti.f32, shape=R)
         self.law_p = ti.field(fp, shape=4)
         fpb = 8 if fp == ti.f64 else 4
-        self.bytes_per_particle = (10 * fpb + 9 * 4 + 12 + (12 if tiny else 0)
-                                   + 4 * M**3 / N)
+        # records: hot 7 fp + 2 i32, event 2 fp + 4 i32, cold 4 i32; heap, heap_t,
+        # hpos; then the per-cell list heads
+        self.bytes_per_particle = ((7 * fpb + 8) + (2 * fpb + 16) + 16 + (fpb + 8)
+                                   + (12 if tiny else 0) + 4 * M**3 / N)
