@@ -110,15 +110,25 @@ def main(argv=None) -> int:
         for run in specs.expand_sweep(spec):
             print(f"ok: {run.name} ({run.model}, {run.replicas} replicas, hash {specs.spec_hash(run)[:12]})")
         return EXIT_OK
-    return _run(spec, args)
+    return _run(spec, args, sys.argv[1:] if argv is None else list(argv))
 
 
-def _run(spec, args) -> int:
+def _rerun_command(argv) -> str:
+    """The command line that was run, quoted for a shell."""
+    import shlex
+
+    return "gg-taichi " + shlex.join(argv)
+
+
+def _run(spec, args, argv) -> int:
     from . import backend, harness, specs
     from .engine.edmd import PlacementError
 
     if args.arch is not None and args.arch not in backend.ARCHES:
         return _fail(f"--arch: unknown arch {args.arch!r}; use one of {', '.join(backend.ARCHES)}")
+    if args.arch == "metal" and spec.backend.precision == "f64":
+        return _fail("--arch metal: Taichi has no f64 on metal and the spec asks for backend.precision: "
+                     "f64; set precision: f32 in the spec or use --arch cpu")
 
     signal.signal(signal.SIGTERM, _interrupt)
     try:
@@ -132,8 +142,8 @@ def _run(spec, args) -> int:
     except harness.RunStopped as exc:
         return _fail(str(exc), EXIT_PHYSICS)
     except KeyboardInterrupt:
-        return _fail(f"interrupted; no dataset was left half-written. Rerun: gg-taichi run {args.spec}",
-                     EXIT_INTERRUPTED)
+        return _fail(f"interrupted; no dataset was left half-written (finished ones are kept). "
+                     f"Rerun: {_rerun_command(argv)}", EXIT_INTERRUPTED)
     except OSError as exc:
         if args.scheduler:
             return _fail(f"cannot reach the Dask scheduler {args.scheduler} ({exc}); start one with "

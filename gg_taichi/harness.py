@@ -7,6 +7,7 @@ code version is reused unless ``force``.
 """
 
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -25,17 +26,46 @@ def default_output(spec, out_dir="data") -> Path:
 
 
 def check_writable(path: Path) -> None:
+    """Refuse (SpecError, one line) a dataset path that cannot be written, before any run.
+
+    Creates the missing folders of ``path`` (as the run would) and probes the folder
+    with an empty file; root bypasses permission bits, so the probe is the real test.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise specs.SpecError(f"{path}: is a folder; give a dataset file path, e.g. -o {path / 'run.nc'}")
     folder = path.parent if str(path.parent) else Path(".")
+    for above in (folder, *folder.parents):
+        if above.exists() or above.is_symlink():
+            if not above.is_dir():
+                raise specs.SpecError(f"{path}: {above} is a file, not a folder; choose another -o path")
+            break
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise specs.SpecError(f"{path}: cannot create the folder ({exc.strerror}); choose another -o path") from None
-    probe = folder / f".gg-taichi-probe-{id(path)}"
+        raise specs.SpecError(f"{path}: cannot create the folder {folder} ({exc.strerror}); "
+                              "choose another -o path") from None
+    probe = folder / f".gg-taichi-probe-{os.getpid()}"
     try:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
-        raise specs.SpecError(f"{path}: the folder is not writable ({exc.strerror}); choose another -o path") from None
+        raise specs.SpecError(f"{path}: the folder {folder} is not writable ({exc.strerror}); "
+                              "choose another -o path") from None
+    if path.exists() and not _is_dataset(path):
+        raise specs.SpecError(f"{path}: exists and is not a gg-taichi dataset; remove it or choose "
+                              "another -o path (a run never overwrites other files)")
+
+
+def _is_dataset(path: Path) -> bool:
+    """A netCDF file with gg-taichi's spec_hash attribute (complete or not)."""
+    import netCDF4
+
+    try:
+        with netCDF4.Dataset(path) as nc:
+            return hasattr(nc, "spec_hash")
+    except OSError:
+        return False
 
 
 class _Progress:
@@ -86,6 +116,8 @@ def run_one(spec, out: Path, *, arch=None, force=False, client=None, progress=Tr
     h = specs.spec_hash(spec)
     if out.exists() and not force and datasets.dataset_matches(out, h):
         return out, False
+    if client is None:  # a backend that cannot start (arch, f64) fails before any file exists
+        runner.ensure_backend(spec, arch)
     check_writable(out)
     _remove_stale_temporaries(out)
     yaml_text = spec.to_yaml()
@@ -172,6 +204,8 @@ def run_spec(spec, out=None, *, out_dir="data", arch=None, force=False, schedule
 
         client = Client(scheduler, timeout="30s")
     try:
+        if len(runs) > 1:  # the combined dataset's path too, before any point runs
+            check_writable(Path(out) if out else default_output(spec, out_dir))
         paths = []
         for run in runs:
             target = Path(out) if (out and len(runs) == 1) else (

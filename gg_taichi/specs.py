@@ -20,6 +20,7 @@ Public API::
     log_times(spec) -> numpy.ndarray
     uniform_times(spec) -> numpy.ndarray | None
     restitution_coefficient(restitution, v_n) -> numpy.ndarray
+    haff_temperature_ratio(spec) -> float | None
 
 Every problem with a spec is raised as :class:`SpecError` (a ``ValueError``)
 whose ``str`` is ONE line: ``<key path>: <what is wrong>; <what to do>``.
@@ -77,6 +78,8 @@ __all__ = [
     "log_times",
     "uniform_times",
     "restitution_coefficient",
+    "haff_temperature_ratio",
+    "F32_MIN_TEMPERATURE_RATIO",
     "PHI_CLOSE_PACKING",
     "PHI_RANDOM_MAX",
     "DEFAULT_LOG_SAMPLES",
@@ -102,6 +105,12 @@ SPEED_RANGE_FACTOR = 6.0
 EPS_ROUNDING = 1e-12
 #: relative margin for the lattice fit: nearest-neighbour distance > 2 a (1 + margin)
 LATTICE_MARGIN = 1e-9
+#: f32 guard: precision f32 is refused for constant eps < 1 when Haff's estimate
+#: T(t_end)/T0 = (1 + t_end/tau0)^-2 falls below this.  The predictor squares
+#: b = dr.dv ~ sigma v_th, so b^2 ~ sigma^2 T/m leaves the f32 normals (min 1.2e-38)
+#: near T/T0 ~ 1e-38 (a = m = T0 = 1); 1e-30 keeps 8 decades of margin for the
+#: spread of speeds and impact parameters.  The engine may tune it.
+F32_MIN_TEMPERATURE_RATIO = 1e-30
 
 MAX_PARTICLES = 10**8
 MAX_LOG_SAMPLES = 100_000
@@ -574,6 +583,41 @@ def _check_scene(system: System, restitution: Restitution, initial: Initial) -> 
                 )
 
 
+def _haff_tau0(spec: "Spec") -> Optional[float]:
+    """Haff time tau0 of an EDMD spec with constant eps < 1 (kinetic theory, with the
+    Sonine a2 correction, from the initial Enskog collision time); None otherwise."""
+    rest = spec.restitution
+    if spec.model != "edmd" or rest is None or rest.law != "constant" or not rest.value < 1.0:
+        return None
+    from .theory.kinetic import haff_time  # NumPy only; imported when needed
+
+    return float(haff_time(collision_time(spec), float(rest.value)))  # type: ignore[arg-type]
+
+
+def haff_temperature_ratio(spec: "Spec") -> Optional[float]:
+    """Haff's estimate T(t_end)/T0 = (1 + t_end/tau0)^-2 of an EDMD spec with constant
+    eps < 1; None for other specs (elastic, viscoelastic, SBM)."""
+    tau0 = _haff_tau0(spec)
+    return None if tau0 is None else _pow(1.0 + spec.sampling.t_end / tau0, -2.0)
+
+
+def _check_f32(spec: "Spec") -> None:
+    tau0 = _haff_tau0(spec)
+    if tau0 is None:
+        return
+    ratio = _pow(1.0 + spec.sampling.t_end / tau0, -2.0)
+    if ratio >= F32_MIN_TEMPERATURE_RATIO:
+        return
+    t_max = tau0 * (F32_MIN_TEMPERATURE_RATIO**-0.5 - 1.0)
+    raise _fail(
+        f"f32 cannot hold this run: Haff's law gives T(t_end)/T0 = (1 + t_end/tau0)^-2 ="
+        f" {_g(ratio)} (tau0 = {_g(tau0)}), below {_g(F32_MIN_TEMPERATURE_RATIO)} where the"
+        " collision predictor's products of speeds underflow in f32; use precision: f64"
+        f" (or sampling.t_end <= {_g(t_max)})",
+        "backend.precision",
+    )
+
+
 class EdmdScene(_Block):
     """An EDMD scene (system / restitution / initial), e.g. under ``sbm.edmd``."""
 
@@ -800,6 +844,13 @@ class Output(_Block):
     trajectories: Annotated[
         bool, _boolean("use true to keep positions/velocities in the dataset, false to drop them")
     ] = Field(False, description="keep positions/velocities in the dataset")
+    invariants: Annotated[
+        bool,
+        _boolean(
+            "use true to record per-sample invariants (minimum gap, momentum, compressibility),"
+            " false to skip them"
+        ),
+    ] = Field(False, description="record per-sample invariants in the EDMD dataset")
 
 
 class Backend(_Block):
@@ -1049,6 +1100,8 @@ class Spec(_Block):
                     " use fewer log_samples or a wider range",
                     "sampling.log_samples",
                 )
+        if self.model == "edmd" and self.backend.precision == "f32":
+            _check_f32(self)
         if self.backend.arch == "metal" and self.backend.precision == "f64":
             raise _fail(
                 "f64 is not supported by Taichi on metal; use precision: f32 or another arch",
