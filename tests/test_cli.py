@@ -1,5 +1,6 @@
 """`gg-taichi` from the outside: exit codes, one-line errors, no tracebacks, interruption."""
 
+import shlex
 import signal
 import subprocess
 import sys
@@ -106,7 +107,12 @@ def test_interrupted_run_leaves_no_broken_file(tmp_path, sig):
     p.send_signal(sig)
     err = p.communicate(timeout=120)[1]
     assert p.returncode == 130, err
-    assert "interrupted" in err and "Rerun: gg-taichi run" in err and "Traceback" not in err
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1 and "interrupted" in lines[0], err
+    # the rerun hint is the whole command, options included, ready for a shell
+    rerun = shlex.split(lines[0].split("Rerun: ", 1)[1])
+    assert rerun == ["gg-taichi", "run", str(spec), "-o", str(out_dir / "long.nc"), "--no-progress"], lines[0]
     assert list(out_dir.iterdir()) == []  # neither a half file nor a temporary one
 
 
