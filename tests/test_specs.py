@@ -243,6 +243,85 @@ def test_engine_block():
     assert parse_spec(edit(EDMD, "engine", {})).engine.cell_factor == 1.0
 
 
+def test_regularisation_keys_with_the_constant_law():
+    spec = parse_spec(edit(edit(EDMD, "restitution.tc", 1e-3), "restitution.v_star", 0.05))
+    assert spec.restitution.value == 0.8 and spec.restitution.tc == 1e-3 and spec.restitution.v_star == 0.05
+    assert parse_spec(spec.to_yaml()) == spec
+    # v_star: eps = 1 below the normal impact speed v_star, the law's eps at and above it
+    eps = restitution_coefficient(spec.restitution, [0.0, 0.049, 0.05, 2.0])
+    np.testing.assert_array_equal(eps, [1.0, 1.0, 0.8, 0.8])
+    visco = parse_spec(edit(VISCO, "restitution.v_star", 0.05)).restitution
+    assert restitution_coefficient(visco, 0.04) == 1.0
+    assert restitution_coefficient(visco, 0.06) < 1.0
+    for key in ("tc", "v_star"):
+        for bad in (0, -1e-3, "soon", True):
+            expect_error(edit(EDMD, f"restitution.{key}", bad), f"restitution.{key}")
+    # both off unless given
+    assert parse_spec(EDMD).restitution.tc is None and parse_spec(EDMD).restitution.v_star is None
+
+
+def test_collapse_guard_key():
+    assert parse_spec(EDMD).engine is None
+    for bad in (0, -5.0, "many", True):
+        expect_error(edit(EDMD, "engine", {"max_events_per_particle_per_time": bad}),
+                     "engine.max_events_per_particle_per_time", "positive event rate")
+
+
+def test_output_invariants():
+    assert parse_spec(EDMD).output.invariants is False
+    spec = parse_spec(edit(EDMD, "output.invariants", True))
+    assert spec.output.invariants is True and spec.output.trajectories is True
+    assert parse_spec(spec.to_yaml()) == spec
+    assert spec_hash(spec) != spec_hash(parse_spec(EDMD))
+    assert parse_spec(edit(SBM, "output", {"invariants": False})).output.invariants is False
+    for bad in ("yes", 1, 0, None, [True]):
+        expect_error(edit(EDMD, "output.invariants", bad), "output.invariants", "expected true or false")
+    expect_error(edit(EDMD, "output.invariant", True), "output.invariant", "did you mean 'invariants'?")
+
+
+def _haff_ratio(data):
+    """T(t_end)/T0 = (1 + t_end/tau0)^-2 from the theory module, independently of specs.py."""
+    from gg_taichi.theory import kinetic
+
+    s, t0 = data["system"], data.get("initial", {}).get("temperature", 1.0)
+    tau_c = kinetic.collision_time(s["n_particles"], s["box_length"], s.get("radius", 1.0),
+                                   s.get("mass", 1.0), t0)
+    tau0 = kinetic.haff_time(tau_c, data["restitution"]["value"])
+    return (1.0 + data["sampling"]["t_end"] / tau0) ** -2.0, tau0
+
+
+def test_f32_guard_on_deep_haff_cooling():
+    from gg_taichi import specs as specs_mod
+
+    f32 = edit(edit(EDMD, "backend.precision", "f32"), "backend.arch", "cpu")
+    f32["sampling"] = {"t_end": 1.0e5, "log_samples": 50}
+    ratio, tau0 = _haff_ratio(f32)
+    assert specs_mod.haff_temperature_ratio(parse_spec(f32)) == pytest.approx(ratio, rel=1e-12)
+    # the limit: (1 + t_end/tau0)^-2 = 1e-30, i.e. t_end = tau0 (1e15 - 1)
+    t_max = tau0 * (specs_mod.F32_MIN_TEMPERATURE_RATIO ** -0.5 - 1.0)
+    assert parse_spec(edit(f32, "sampling.t_end", 0.99 * t_max)).backend.precision == "f32"
+    deep = edit(f32, "sampling.t_end", 1.01 * t_max)
+    text = expect_error(deep, "backend.precision", "f32 cannot hold this run", "use precision: f64",
+                        f"t_end <= {t_max:.6g}")
+    assert _haff_ratio(deep)[0] < 1e-30 and "1e-30" in text
+    # f64, elastic and viscoelastic runs are not guarded; an SBM spec has no predictor
+    assert parse_spec(edit(deep, "backend.precision", "f64"))
+    assert parse_spec(edit(deep, "restitution.value", 1.0))
+    visco = edit(deep, "restitution", {"law": "viscoelastic", "c1": 0.2, "c2": 0.024})
+    assert specs_mod.haff_temperature_ratio(parse_spec(visco)) is None
+    assert parse_spec(edit(edit(SBM, "backend", {"precision": "f32"}), "sampling.t_end", 1e30))
+    # eps = 0 cools fastest; a sweep points at the offending value
+    expect_error(edit(deep, "restitution.value", 0.0), "backend.precision")
+    swept = edit(edit(deep, "backend.precision", "f64"), "sweep", {"backend.precision": ["f64", "f32"]})
+    expect_error(swept, "sweep.backend.precision[1]", "f32 cannot hold this run")
+    # the threshold is one named constant
+    try:
+        specs_mod.F32_MIN_TEMPERATURE_RATIO = 1e-50
+        assert parse_spec(deep).backend.precision == "f32"
+    finally:
+        specs_mod.F32_MIN_TEMPERATURE_RATIO = 1e-30
+
+
 def test_sbm_specs_load():
     spec = parse_spec(SBM_YAML)
     assert spec.model == "sbm" and spec.system is None and spec.initial is None
@@ -1082,7 +1161,8 @@ def common(draw, spec):
         spec["description"] = draw(st.text(max_size=30))
     spec["sampling"] = draw(samplings())
     if draw(st.booleans()):
-        spec["output"] = {"trajectories": draw(st.booleans())}
+        spec["output"] = draw(st.fixed_dictionaries({}, optional={"trajectories": st.booleans(),
+                                                               "invariants": st.booleans()}))
     if draw(st.booleans()):
         spec["replicas"] = draw(st.integers(1, 64))
     spec["seed"] = draw(st.integers(0, 2**63 - 1))
@@ -1270,3 +1350,125 @@ def test_random_sweeps_expand_or_raise_spec_error(sweep):
     assert len(runs) == math.prod(len(v) for v in sweep.values())
     assert len({r.name for r in runs}) == len(runs)
     assert all(r.sweep is None and r.name.startswith("base--") for r in runs)
+
+
+# ---------------------------------------------------------------------------
+# hypothesis: one mutation that is invalid by construction always gives a one-line SpecError
+# naming the mutated key (wrong type, out of range, unknown key, dropped required key) or the
+# YAML line (garbage YAML)
+# ---------------------------------------------------------------------------
+
+_CHOICE_KEYS = {"model", "law", "placement", "arch", "precision", "integrator"}
+_TEXT_KEYS = {"name", "description"}
+_BOOL_KEYS = {"trajectories", "invariants"}
+
+
+def _leaves(d, prefix=()):
+    out = []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.extend(_leaves(v, prefix + (k,)))
+        else:
+            out.append(prefix + (k,))
+    return out
+
+
+def _blocks(d, prefix=()):
+    out = [prefix]
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.extend(_blocks(v, prefix + (k,)))
+    return out
+
+
+def _required(data):
+    """Key paths of data that validation requires (for the law and model in use)."""
+    req = [("name",), ("seed",), ("sampling",), ("sampling", "t_end")]
+
+    def scene(pre):
+        out = [pre + ("system",), pre + ("restitution",), pre + ("system", "n_particles"),
+               pre + ("system", "box_length"), pre + ("restitution", "law")]
+        rest = _get(data, pre + ("restitution",))
+        out += [pre + ("restitution", k) for k in (("value",) if rest["law"] == "constant" else ("c1", "c2"))]
+        return out
+
+    if data.get("model", "edmd") == "edmd":
+        req += scene(())
+    else:
+        sbm = data["sbm"]
+        req += [("sbm",), ("sbm", "n_particles"), ("sbm", "law"), ("sbm", "dt")]
+        if sbm["law"] == "from_edmd":
+            req += [("sbm", "edmd")] + scene(("sbm", "edmd"))
+        else:
+            req += [("sbm", k) for k in ("D0", "tau0", "tau_v0")] + ([("sbm", "alpha")] if sbm["law"] == "power" else [])
+    return req
+
+
+def _get(d, path):
+    for k in path:
+        d = d[k]
+    return d
+
+
+def _wrong_type(key, value):
+    if key in _TEXT_KEYS:
+        return st.sampled_from([3, 2.5, True, [1], {"a": 1}])
+    if key in _BOOL_KEYS:
+        return st.sampled_from(["yes", "true", 1, 0, 0.5, [True], None])
+    if key in _CHOICE_KEYS:
+        return st.sampled_from(["zzz", "", 3, True, ["cpu"], {"a": 1}])
+    if key == "times":
+        return st.sampled_from(["abc", "", True, 1.0, {"a": 1.0}, [1.0, "x"], [[1.0]], [float("nan")]])
+    return st.sampled_from(["abc", "", True, False, [1.0], {"a": 1.0}, float("nan"), float("inf"), "-inf"])
+
+
+@st.composite
+def invalid_specs(draw):
+    """(mapping or YAML text, what the message must contain)."""
+    data = copy.deepcopy(draw(valid_specs))
+    data.pop("description", None)  # multi-line scalars would swallow inserted YAML lines
+    kind = draw(st.sampled_from(["type", "range", "unknown", "drop", "yaml"]))
+    if kind == "type":
+        path = draw(st.sampled_from(_leaves(data)))
+        parent = _get(data, path[:-1])
+        parent[path[-1]] = draw(_wrong_type(path[-1], parent[path[-1]]))
+        return data, ".".join(path)
+    if kind == "range":
+        numeric = [p for p in _leaves(data) if p[-1] not in _TEXT_KEYS | _BOOL_KEYS | _CHOICE_KEYS]
+        path = draw(st.sampled_from(numeric))
+        parent = _get(data, path[:-1])
+        if path[-1] == "times":
+            parent["times"] = draw(st.sampled_from([[-1.0], [0.0], [2.0, 1.0], [1.0, 1.0], []]))
+        elif path[-1] == "value":
+            parent["value"] = draw(st.sampled_from([-0.5, 1.0 + 1e-9, 2.0, -1e-300]))
+        else:  # every other number of a spec must be positive (dt_growth >= 1, seed >= 0)
+            parent[path[-1]] = draw(st.sampled_from([-1, -1.0, -1e300]))
+        return data, ".".join(path)
+    if kind == "unknown":
+        block = draw(st.sampled_from(_blocks(data)))
+        key = draw(st.from_regex(r"zz[a-z_]{0,8}", fullmatch=True))
+        _get(data, block)[key] = draw(JUNK)
+        return data, ".".join(block + (key,))
+    if kind == "drop":
+        path = draw(st.sampled_from(_required(data)))
+        del _get(data, path[:-1])[path[-1]]
+        return data, ".".join(path)
+    lines = yaml.safe_dump(data).splitlines()
+    at = draw(st.integers(0, len(lines)))
+    junk = draw(st.sampled_from(["oops: [unclosed", "x: y: z", "- not: a mapping here", "{", "'open", "\tname: tab"]))
+    return "\n".join(lines[:at] + [junk] + lines[at:]) + "\n", "line"
+
+
+@FUZZ
+@given(invalid_specs())
+def test_invalid_mutations_always_raise_one_line_spec_error(case):
+    data, needle = case
+    try:
+        parse_spec(data, source="fuzz.yaml")
+    except SpecError as err:
+        text = assert_clean(err)
+    except Exception as exc:  # noqa: BLE001 - the property: nothing but SpecError
+        raise AssertionError(f"{type(exc).__name__} escaped: {exc}") from exc
+    else:
+        raise AssertionError(f"accepted an invalid spec (expected an error naming {needle!r})")
+    assert needle in text, (needle, text)
