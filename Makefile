@@ -35,6 +35,14 @@ $(NAMES): %: $(STAMP)  ## one target per spec: dataset(s) in data/, report in re
 sbm-speed-error: $(STAMP)  ## SBM integrators: wall time against error over step sizes
 	$(CLI) study experiments/studies/sbm-speed-error.yaml -o data/sbm-speed-error.nc
 
+STUDY_NAMES := edmd-ensemble-error edmd-precision tamsd-grid
+.PHONY: studies $(STUDY_NAMES)
+
+studies: sbm-speed-error $(STUDY_NAMES)  ## every speed-against-error study (experiments/studies/), datasets in data/
+
+$(STUDY_NAMES): %: $(STAMP)  ## one study: experiments/studies/<name>.yaml -> data/<name>.nc
+	$(CLI) study experiments/studies/$@.yaml -o data/$@.nc
+
 report: $(STAMP)  ## a report for every dataset in data/
 	@for f in data/*.nc; do n=$$(basename $$f .nc); \
 	  $(CLI) report $$f -o reports/$$n.html --json reports/$$n.json || exit 1; done

@@ -49,12 +49,16 @@ def _parser():
     rp.add_argument("-o", "--out", required=True, help="HTML file (reports/index.html is updated beside it)")
     rp.add_argument("--json", help="also write the checks as JSON")
     rp.add_argument("--strict", action="store_true", help="exit 4 if any check fails")
-    st = sub.add_parser("study", help="SBM integrators: speed against error",
-                        description="Run an SBM spec with both integrators over step sizes. Example: "
-                                    "gg-taichi study experiments/studies/sbm-speed-error.yaml -o data/s.nc")
-    st.add_argument("spec")
+    st = sub.add_parser("study", help="a speed-against-error study into a netCDF dataset",
+                        description="Run the study that SPEC's top-level key `study:` names "
+                                    "(sbm-speed-error, edmd-ensemble-error, edmd-precision, tamsd-grid; "
+                                    "a plain SBM spec is the sbm-speed-error study; see "
+                                    "experiments/studies/README.md). Example: gg-taichi study "
+                                    "experiments/studies/edmd-ensemble-error.yaml -o data/edmd-ensemble-error.nc")
+    st.add_argument("spec", help="study spec (YAML)")
     st.add_argument("-o", "--out", required=True, help="study dataset (netCDF)")
-    st.add_argument("--dt", type=float, nargs="+", help="step sizes (default: sbm.dt x 1, 2, 4, ..., 64)")
+    st.add_argument("--dt", type=float, nargs="+",
+                    help="sbm-speed-error only: step sizes (default: the spec's dt list, else sbm.dt x 1, 2, ..., 64)")
     sub.add_parser("bench", help="measure the engine (see `gg-taichi bench --help`)", add_help=False)
     return p
 
@@ -90,27 +94,43 @@ def main(argv=None) -> int:
         return EXIT_OK
     if args.command == "report":
         return _report(args)
+    if args.command == "study":
+        return _study(args)
     from . import specs
 
     try:
         spec = specs.load_spec(args.spec)
     except specs.SpecError as exc:
         return _fail(str(exc))
-    if args.command == "study":
-        from . import studies
-
-        dts = args.dt or [spec.sbm.dt * 2**k for k in range(7)] if spec.model == "sbm" else []
-        try:
-            studies.sbm_speed_error(spec, dts, args.out, log=lambda m: print(m, file=sys.stderr))
-        except specs.SpecError as exc:
-            return _fail(str(exc))
-        print(f"wrote: {args.out}", file=sys.stderr)
-        return EXIT_OK
     if args.command == "check":
         for run in specs.expand_sweep(spec):
             print(f"ok: {run.name} ({run.model}, {run.replicas} replicas, hash {specs.spec_hash(run)[:12]})")
         return EXIT_OK
     return _run(spec, args, sys.argv[1:] if argv is None else list(argv))
+
+
+def _study(args) -> int:
+    """``gg-taichi study SPEC -o OUT.nc``: the study named by SPEC (gg_taichi.studies)."""
+    from . import backend, specs, studies
+
+    log = lambda m: print(m, file=sys.stderr)  # noqa: E731
+    try:
+        study, scene, fn = studies.load_study(args.spec)
+        if args.dt is not None and study.study != "sbm-speed-error":
+            return _fail(f"--dt: only for the sbm-speed-error study ({args.spec} is {study.study}); drop --dt")
+        studies.check_output(args.out)
+        signal.signal(signal.SIGTERM, _interrupt)
+        opts = {"dt": args.dt} if args.dt is not None else {}
+        fn(study, scene, args.out, log=log, source=args.spec, **opts)
+    except (specs.SpecError, backend.BackendError) as exc:
+        return _fail(str(exc))
+    except KeyboardInterrupt:
+        return _fail(f"interrupted; no study dataset was written. Rerun: gg-taichi study {args.spec} -o {args.out}",
+                     EXIT_INTERRUPTED)
+    except OSError as exc:
+        return _fail(f"{exc.filename or args.out}: {exc.strerror or exc}; check the path")
+    print(f"wrote: {args.out}", file=sys.stderr)
+    return EXIT_OK
 
 
 def _rerun_command(argv) -> str:

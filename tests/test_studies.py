@@ -27,3 +27,175 @@ def test_study_dataset_and_checks(tmp_path):
     assert float(ds.sel(integrator="exact").err_tamsd.max()) < 4 * float(ds.floor_tamsd.max())
     verdicts = {c.name: c.verdict for c in report.run_checks(report.load(out))}
     assert verdicts["sbm-exact-tamsd"] == "pass" and verdicts["sbm-euler-order"] == "pass"
+
+
+# ---------------------------------------------------------------- the EDMD and TAMSD studies
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import yaml  # noqa: E402
+
+from gg_taichi.studies import common  # noqa: E402
+
+PAPER = {"name": "paper-small", "model": "edmd",
+         "system": {"n_particles": 1000, "box_length": 40.0, "radius": 1.0, "mass": 1.0},
+         "restitution": {"law": "constant", "value": 0.8},
+         "initial": {"temperature": 1.0, "placement": "random"},
+         "sampling": {"t_end": 6400.0, "log_samples": 100, "uniform_dt": 32.0, "uniform_t_max": 6400.0},
+         "output": {"trajectories": False}, "replicas": 4, "seed": 2015, "backend": {"arch": "cpu"}}
+
+
+def write_study(tmp_path, doc, name="study.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+def run_file(tmp_path, doc):
+    path = write_study(tmp_path, doc)
+    out = studies.run_study_file(path, tmp_path / "out.nc", log=lambda m: None)
+    return path, xr.open_dataset(out)
+
+
+def assert_schema(ds, study, default):
+    """The documented study schema: point labels, wall_s, err_*/floor_*, attrs."""
+    assert ds.attrs["study"] == study
+    for key in ("spec", "spec_hash", "title", "comment", "default"):
+        assert ds.attrs[key], key
+    assert ds.attrs["default"].startswith(default)
+    assert list(ds.sizes) == ["point"] and ds.point.dtype.kind in "OU"
+    assert "wall_s" in ds and ds.wall_s.attrs["units"] == "s" and np.all(ds.wall_s.values > 0)
+    errs = [v for v in ds.data_vars if v.startswith("err_")]
+    assert errs
+    for v in errs + [v for v in ds.data_vars if v.startswith("floor_")]:
+        assert ds[v].dims == ("point",) and "long_name" in ds[v].attrs and ds[v].attrs["units"] == "1"
+    # the spec attribute is a runnable study spec with the same hash
+    doc = yaml.safe_load(ds.attrs["spec"])
+    assert doc["study"] == study
+
+
+def test_ensemble_error_floor_scales_as_inverse_sqrt_of_ensemble(tmp_path):
+    """Jackknife SEs of tau0 and of the TAMSD exponent fall as (N R)^-1/2; errors within floors.
+
+    Tolerance from the spread of a jackknife SE over R replicas: sd(ln SE) ~ 1/sqrt(2(R-1)).
+    """
+    doc = {"study": "edmd-ensemble-error", "scene": PAPER, "n_particles": [125, 500],
+           "replicas": [4, 16], "n_lags": 5}
+    path, ds = run_file(tmp_path, doc)
+    assert_schema(ds, "edmd-ensemble-error", "N=1000 x 4 replicas")
+    assert list(ds.point.values) == ["N=125 x 4 replicas", "N=125 x 16 replicas",
+                                     "N=500 x 4 replicas", "N=500 x 16 replicas"]
+    x = np.log(ds.ensemble_size.values.astype(float))
+    sd = 1 / np.sqrt(2 * (ds.replicas.values - 1))
+    slopes, sigmas = [], []
+    for q in ("tau0", "tamsd_exponent"):
+        y = np.log(ds[f"floor_{q}"].values)
+        w = 1 / sd**2
+        xm = (w * x).sum() / w.sum()
+        k = (w * (x - xm) * (y - (w * y).sum() / w.sum())).sum() / (w * (x - xm) ** 2).sum()
+        slopes.append(k)
+        sigmas.append(1 / np.sqrt((w * (x - xm) ** 2).sum()))
+    k, sk = np.mean(slopes), np.sqrt(np.sum(np.square(sigmas))) / 2
+    print(f"d ln SE / d ln(NR) = {slopes} -> {k:.3f} +- {sk:.3f}")
+    assert sk < 0.15 and abs(k + 0.5) < 3 * sk  # and a flat SE (k = 0) is > 3 sigma away
+    # the errors against the pooled reference of the other points are of the floor's size
+    for q, scale in (("tau0", ds.tau0.values), ("tamsd_exponent", 1.0)):
+        err = ds[f"err_{q}"].values
+        floor = ds[f"floor_{q}"].values
+        assert np.all(np.isfinite(err)) and np.sqrt(np.mean((err / floor) ** 2)) < 3
+    # the exponent of Delta/t, and tau0 near kinetic theory (its ~1.7 % offset)
+    assert np.all(np.abs(ds.tamsd_exponent.values - 1) < 0.1)
+    assert np.all(ds.err_tau0_theory.values < 0.1)
+
+
+def test_ensemble_study_refuses_a_window_without_lags(tmp_path):
+    scene = dict(PAPER, sampling={"t_end": 1000.0, "log_samples": 50, "uniform_dt": 10.0})
+    doc = {"study": "edmd-ensemble-error", "scene": scene, "n_particles": [125], "replicas": [2, 4]}
+    with pytest.raises(studies.StudyError, match="TAMSD window.*empty"):
+        run_file(tmp_path, doc)
+
+
+def test_precision_f32_drifts_more_than_f64_at_eps_1(tmp_path):
+    """Elastic gas: f64 keeps T to round-off, f32 drifts by orders of magnitude more; no overlaps."""
+    scene = dict(PAPER, system={"n_particles": 250, "box_length": 25.198421}, replicas=2,
+                 sampling={"t_end": 300.0, "log_samples": 30})
+    doc = {"study": "edmd-precision", "scene": scene, "threads": 1,
+           "cases": [{"label": "eps=1", "set": {"restitution.value": 1.0}}]}
+    _, ds = run_file(tmp_path, doc)
+    assert_schema(ds, "edmd-precision", "f64 eps=1")
+    e = dict(zip(ds.precision.values, ds.err_energy.values))
+    p = dict(zip(ds.precision.values, ds.err_momentum.values))
+    print(f"|T/T0 - 1|: {e}; |P|/N/v_th: {p}")
+    assert e["f64"] < 1e-10 and e["f32"] > 1e-7 and e["f32"] > 1e3 * e["f64"]
+    assert p["f32"] > 1e3 * p["f64"]
+    assert np.all(ds.min_gap.values > -1e-4) and np.all(ds.collisions.values > 3e4)
+    assert np.all(np.isnan(ds.err_tau0.values))  # no Haff law at eps = 1
+
+
+def test_tamsd_grid_coarser_costs_less_and_errs_more(tmp_path):
+    scene = dict(PAPER, system={"n_particles": 250, "box_length": 25.198421}, replicas=2,
+                 sampling={"t_end": 2048.0, "log_samples": 20, "uniform_dt": 1.0})
+    doc = {"study": "tamsd-grid", "scene": scene, "factors": [1, 2, 8, 32], "lags": [32, 256]}
+    _, ds = run_file(tmp_path, doc)
+    assert_schema(ds, "tamsd-grid", "dt=1 (x1)")
+    wall, mem = ds.wall_s.values, ds.peak_memory.values
+    assert wall[-1] < wall[0] / 4 and mem[-1] < mem[0] / 4 and np.all(np.diff(mem) < 0)
+    err = ds.err_tamsd_lag32.values
+    assert np.isnan(err[0]) and err[1] < err[2] < err[3]
+    # halving the grid is invisible at the statistical floor; 32 x dt at Delta = 32 is not free
+    assert err[1] < 0.1 * ds.floor_tamsd_lag32.values[1] and err[3] > err[1] * 30
+
+
+@pytest.mark.parametrize("doc,needle", [
+    ({"study": "edmd-ensembel-error"}, "did you mean 'edmd-ensemble-error'"),
+    ({"study": "edmd-ensemble-error", "scene": PAPER, "n_particle": [100], "replicas": [2]},
+     "n_particle: unknown key; did you mean 'n_particles'"),
+    ({"study": "edmd-ensemble-error", "scene": PAPER, "n_particles": [100], "replicas": [1]},
+     "replicas.0"),
+    ({"study": "edmd-precision", "scene": "missing.yaml", "cases": [{"label": "a"}]}, "scene: .*no such file"),
+    ({"study": "edmd-precision", "scene": PAPER, "set": {"restitution.value": 1.5},
+      "cases": [{"label": "a"}]}, "restitution.value"),
+    ({"study": "tamsd-grid", "scene": PAPER, "lags": [48]}, "not a multiple of the coarsest spacing"),
+])
+def test_bad_study_specs_are_one_line(tmp_path, doc, needle):
+    import re
+
+    with pytest.raises(studies.StudyError) as info:
+        path = write_study(tmp_path, doc)
+        study, scene, fn = studies.load_study(path)
+        if doc["study"] == "tamsd-grid":  # the lags are checked against the grid before any run
+            fn(study, scene, tmp_path / "o.nc", log=lambda m: None, source=str(path))
+    msg = str(info.value)
+    assert "\n" not in msg and re.search(needle, msg), msg
+
+
+def test_study_spec_hash_is_independent_of_how_the_scene_is_given(tmp_path):
+    scene_file = tmp_path / "scene.yaml"
+    scene_file.write_text(yaml.safe_dump(PAPER))
+    a = {"study": "edmd-ensemble-error", "scene": "scene.yaml", "set": {"replicas": 8},
+         "n_particles": [125, 250], "replicas": [2, 4]}
+    b = dict(a, scene=dict(PAPER, replicas=8), set={})
+    hashes = []
+    for i, doc in enumerate((a, b)):
+        study, scene, _ = studies.load_study(write_study(tmp_path, doc, f"s{i}.yaml"))
+        hashes.append(common.canonical(study, scene))
+    assert hashes[0] == hashes[1]
+    # and the canonical YAML is itself a study spec with that hash
+    p = tmp_path / "again.yaml"
+    p.write_text(hashes[0][0])
+    study, scene, _ = studies.load_study(p)
+    assert common.canonical(study, scene)[1] == hashes[0][1]
+    c = dict(a, n_particles=[125, 500])
+    study, scene, _ = studies.load_study(write_study(tmp_path, c, "c.yaml"))
+    assert common.canonical(study, scene)[1] != hashes[0][1]
+
+
+def test_cli_study_errors_exit_2_with_one_line(tmp_path):
+    bad = write_study(tmp_path, {"study": "tamsd-grid", "scene": PAPER, "lags": [32], "factors": [1]})
+    proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "study", str(bad), "-o",
+                           str(tmp_path / "x.nc")], capture_output=True, text=True, timeout=120)
+    lines = [l for l in proc.stderr.splitlines() if l.strip() and not l.startswith("[Taichi]")]
+    assert proc.returncode == 2 and len(lines) == 1 and "factors" in lines[0], proc.stderr
+    assert not (tmp_path / "x.nc").exists()

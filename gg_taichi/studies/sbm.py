@@ -14,12 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import runner, specs
+from .. import runner, specs
 
 
 def _errors(spec, res, law):
-    from .analysis import tamsd
-    from .theory import sbm_msd, sbm_tamsd, sbm_velocity_variance
+    from ..analysis import tamsd
+    from ..theory import sbm_msd, sbm_tamsd, sbm_velocity_variance
 
     t = specs.log_times(spec)
     k = len(t) - 1
@@ -45,7 +45,7 @@ def sbm_speed_error(spec, dts, out: Path, log=print) -> Path:
     """Run the study and write its dataset (atomically)."""
     import xarray as xr
 
-    from . import sbm as sbm_mod
+    from .. import sbm as sbm_mod
 
     if spec.model != "sbm":
         raise specs.SpecError("study: the spec must have model: sbm")
@@ -87,3 +87,26 @@ def sbm_speed_error(spec, dts, out: Path, log=print) -> Path:
     ds.to_netcdf(tmp)
     tmp.replace(out)
     return out
+
+
+# ------------------------------------------------------------------ study spec
+from typing import Literal, Optional  # noqa: E402
+
+from pydantic import Field, PositiveFloat, conlist  # noqa: E402
+
+from .common import StudyError, StudySpec  # noqa: E402
+
+
+class Spec(StudySpec):
+    """``study: sbm-speed-error`` with an SBM ``scene``; ``dt`` defaults to sbm.dt x 1 ... 64."""
+
+    study: Literal["sbm-speed-error"]
+    dt: Optional[conlist(PositiveFloat, min_length=1)] = Field(None, description="step sizes")
+
+
+def run(study, scene, out, log=print, source="<study>", dt=None):
+    if scene is None or scene.model != "sbm":
+        raise StudyError(f"{source}: scene: the sbm-speed-error study needs an SBM spec (model: sbm)",
+                         path="scene", source=source)
+    dts = dt or study.dt or [scene.sbm.dt * 2**k for k in range(7)]
+    return sbm_speed_error(scene, list(dts), out, log=log)
