@@ -60,6 +60,15 @@ def test_tau0_off_by_ten_percent_fails_haff(good, tmp_path):
     assert verdicts(bad)["haff-law"].verdict == "fail"
 
 
+def test_msd_growing_linearly_in_t_fails_log_msd(good, tmp_path):
+    v = verdicts(good)
+    assert v["log-msd"].verdict == "pass", v["log-msd"]
+    # <R^2> = 6 D t (Brownian with the initial diffusivity): a power law, not the logarithm of Eq. 6
+    bad = _altered(good, tmp_path, msd=lambda ds: ds.msd * 0 + 6 * 2.857 * ds.time)
+    c = verdicts(bad)["log-msd"]
+    assert c.verdict == "fail" and "power law fits better" in c.reason, c
+
+
 def test_tamsd_equal_to_msd_fails_nonergodic(good, tmp_path):
     def as_msd(ds):
         R2 = ds.msd.mean("replica").values

@@ -1,0 +1,396 @@
+"""Physics checks of one EDMD dataset against the paper's theory, and the dispatcher.
+
+Constant eps < 1 (Haff case): ``haff-law`` (Eq. 1), ``haff-local-tau0``,
+``tau-v-candidate`` (Eq. 5), ``log-msd`` (Eq. 6), ``tamsd-delta-over-t`` and
+``tamsd-aging`` (Eqs. 7, S9), ``tamsd-full-fit`` (Eqs. S1-S3).
+Viscoelastic: ``visco-cooling`` (T ~ t^(-5/3)), ``tamsd-visco-bounds``
+(between Delta^(7/6)/t and Delta/t^(5/6), Eqs. S16, S18) and
+``tamsd-visco-aging`` (exponent in t from -5/6 towards -1).
+Any eps: ``ergodic-control`` (eps = 1) or ``nonergodic`` (eps < 1).
+Plus the HCS monitor (:mod:`.homogeneity`), the stability checks of hard cases
+(:mod:`.stability`), SBM datasets against their exact theory and SBM against
+EDMD on the same scene (:mod:`.compare`), and study datasets (:mod:`.speed`).
+"""
+
+import math
+
+import numpy as np
+
+from .common import (Check, finite_times, hypot3, is_viscoelastic, kinetic, mean_sem, not_applicable,
+                     scene, slope_jackknife, verdict, visco)
+from .homogeneity import check_hcs, homogeneity
+from .io import is_study
+
+HAFF_MODEL_ACCURACY = 0.03   # Enskog chi + first Sonine order at low density (measured 1.7 % at phi = 0.065)
+EXPONENT_ACCURACY = 0.1      # finite-window curvature of the local exponents (issue 4 acceptance)
+
+
+# ------------------------------------------------------------------ Haff's law
+def haff_window(ds, kp, hom):
+    t = ds.time.values[: finite_times(ds) + 1]
+    return 2 * kp.tau_c0, hom.limit(min(float(t[-1]), 100 * kp.tau0))
+
+
+def check_haff(ds, spec, kp, hom) -> Check:
+    from ..analysis import fit_haff
+
+    if kp is None:
+        return not_applicable("haff-law", "Haff's law is for constant eps < 1")
+    t_min, t_max = haff_window(ds, kp, hom)
+    if t_max < 10 * kp.tau0:
+        return (hom.gate("haff-law", 10 * kp.tau0, "the Haff fit (>= 10 tau0)")
+                or not_applicable("haff-law", f"run too short: needs t_end >= 10 tau0 = {10 * kp.tau0:.3g}"))
+    k = finite_times(ds) + 1
+    fit = fit_haff(ds.time.values[:k], ds.temperature.values[:, :k], t_min=t_min, t_max=t_max)
+    tau0, err = fit["tau0"], fit.error("tau0")
+    tol = hypot3(err, HAFF_MODEL_ACCURACY * kp.tau0)
+    return Check("haff-law", verdict(abs(tau0 - kp.tau0) <= tol), expected=kp.tau0, measured=tau0, error=err,
+                 tolerance=tol,
+                 reason=(f"tau0 from OLS of T^-1/2 vs t over t in [{fit.window[0]:.3g}, {fit.window[1]:.3g}] "
+                         "(2 tau_c to 100 tau0, cut at an HCS breakdown), jackknife over replicas; tolerance "
+                         "3 sigma (+) 3 % kinetic-theory accuracy (Enskog chi, Sonine a2; measured offset "
+                         "1.7 % at phi = 0.065)"))
+
+
+def local_tau0(t, T, T0):
+    """tau0 between consecutive samples from Eq. 1 inverted: dt / d(sqrt(T0/T)), per replica row."""
+    y = np.sqrt(T0 / T)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.diff(t) / np.diff(y, axis=-1)
+
+
+def check_haff_local(ds, spec, kp, hom) -> Check:
+    """Deep cooling: tau0 of every pair of consecutive samples within 5 % of the fitted tau0."""
+    from ..analysis import fit_haff
+
+    name = "haff-local-tau0"
+    if kp is None:
+        return not_applicable(name, "Haff's law is for constant eps < 1")
+    k = finite_times(ds) + 1
+    t, T = ds.time.values[:k], ds.temperature.values[:, :k]
+    T0 = spec.initial.temperature
+    if np.nanmean(T[:, -1]) > 1e-2 * T0:
+        return not_applicable(name, f"not a deep-cooling run: T(t_end)/T0 = {np.nanmean(T[:, -1]) / T0:.3g} "
+                                    "> 1e-2 (the local tau0 is resolved only once T has fallen by decades)")
+    t_min, t_max = 2 * kp.tau_c0, hom.limit(float(t[-1]))
+    fit = fit_haff(t, T, t_min=t_min, t_max=t_max)
+    m = (t >= t_min) & (t <= t_max)
+    tt, TT = t[m], T[:, m]
+    loc = local_tau0(tt, TT.mean(0), T0)
+    R = TT.shape[0]
+    if R >= 2:  # jackknife over replicas of every interval's tau0
+        loo = np.array([local_tau0(tt, np.delete(TT, r, axis=0).mean(0), T0) for r in range(R)])
+        err = np.sqrt((R - 1) / R * ((loo - loo.mean(0)) ** 2).sum(0))
+    else:
+        err = np.zeros_like(loc)
+    dev = np.abs(loc / fit["tau0"] - 1)
+    # 5 % of tau0 (the acceptance), widened by the interval's own noise: the two-sided 3-sigma level
+    # (p = 0.27 %) shared out over the intervals (Bonferroni), as a Student-t quantile with R - 1 degrees
+    # of freedom since sigma is a jackknife estimate from R replicas
+    from scipy import stats
+
+    q = float(stats.t.ppf(1 - 0.0027 / (2 * len(loc)), R - 1)) if R >= 2 else 0.0
+    tol = np.hypot(0.05, q * err / fit["tau0"])
+    worst = int(np.argmax(dev - tol))
+    return Check(name, verdict(bool(np.all(dev <= tol))), expected=fit["tau0"], measured=float(loc[worst]),
+                 error=float(err[worst]), tolerance=float(tol[worst] * fit["tau0"]),
+                 reason=(f"tau0 from each pair of consecutive samples (dt / d sqrt(T0/T), Eq. 1) over t in "
+                         f"[{tt[0]:.3g}, {tt[-1]:.3g}] ({len(loc)} intervals, T falls to "
+                         f"{TT[:, -1].mean() / T0:.2g} T0) against the fitted tau0 {fit['tau0']:.4g} "
+                         f"(theory {kp.tau0:.4g}); shown: the worst interval, t = {tt[worst]:.3g}; tolerance "
+                         f"5 % (+) {q:.3g} sigma of that interval (jackknife over {R} replicas; 3-sigma level "
+                         "Bonferroni-shared over the intervals, Student t)"))
+
+
+# ------------------------------------------------------------------ velocity correlations, log MSD
+def supported_tau_v(ds, kp):
+    """(candidate name, beta fit) that the velocity correlations (Eq. 5) support, or (None, None)."""
+    from ..analysis import fit_velocity_decay
+
+    if kp is None or "velocity" not in ds:
+        return None, None
+    k = finite_times(ds) + 1
+    try:
+        fit = fit_velocity_decay(ds.time.values[:k], ds.velocity.values[:, :k], 0, kp.tau0)
+    except ValueError:  # the correlator falls below its noise at once: nothing to fit
+        return None, None
+    betas = {n: kp.tau0 / v for n, v in kp.tau_v_candidates.items()}
+    return min(betas, key=lambda n: abs(betas[n] - fit["beta"])), fit
+
+
+def check_tau_v(ds, spec, kp, hom) -> Check:
+    name, fit = supported_tau_v(ds, kp)
+    if name is None:
+        return not_applicable("tau-v-candidate", "needs constant eps < 1 and velocities on the log grid "
+                                                 "(output.trajectories)")
+    gate = hom.gate("tau-v-candidate", fit.window[1], "the velocity-correlation fit")
+    if gate:
+        return gate
+    betas = {k: kp.tau0 / v for k, v in kp.tau_v_candidates.items()}
+    others = sorted(abs(b - fit["beta"]) for k, b in betas.items() if k != name)
+    # the verdict: the closest candidate is resolved from the next one by the data
+    ok = others[0] > 3 * fit.error("beta")
+    return Check("tau-v-candidate", verdict(ok), expected=betas[name], measured=fit["beta"],
+                 error=fit.error("beta"), tolerance="next candidate > 3 sigma away",
+                 reason=(f"beta = tau0/tau_v(0) from the decay of <v(0).v(t2)> (Eq. 5) over t2 in "
+                         f"[{fit.window[0]:.3g}, {fit.window[1]:.3g}] with tau0 from kinetic theory; "
+                         "candidates: " + ", ".join(f"{k} {b:.3g}" for k, b in betas.items()) +
+                         f"; supported: {name}"))
+
+
+def check_log_msd(ds, spec, kp, hom) -> Check:
+    from ..analysis import fit_log_law, fit_power_law, log_msd_slope
+
+    if kp is None:
+        return not_applicable("log-msd", "the logarithmic MSD is for constant eps < 1")
+    k = finite_times(ds) + 1
+    t, R2 = ds.time.values[:k], ds.msd.values[:, :k]
+    t_min = 30 * kp.tau0
+    if t[-1] < 10 * t_min:
+        return not_applicable("log-msd", f"run too short: needs t_end >= {10 * t_min:.3g} (300 tau0)")
+    gate = hom.gate("log-msd", float(t[-1]), "the logarithmic law up to t_end")
+    if gate:
+        return gate
+    s = log_msd_slope(t, R2, t_min=t_min)
+    cands = {n: 6 * v * spec.initial.temperature / spec.system.mass * kp.tau0
+             for n, v in kp.tau_v_candidates.items()}
+    supported, _ = supported_tau_v(ds, kp)
+    # the candidate the velocity correlations support; without velocities the nearest one
+    best = supported or min(cands, key=lambda n: abs(cands[n] - s["slope"]))
+    mean, sem = mean_sem(R2)
+    if R2.shape[0] < 2:
+        sem = np.abs(mean) * 1e-3  # one replica: equal relative weights for both fits
+    w = t >= t_min
+    log_fit = fit_log_law(t[w], mean[w], np.maximum(sem[w], 1e-300))
+    pow_fit = fit_power_law(t[w], mean[w], np.maximum(sem[w], 1e-300))
+    log_better = log_fit.chi2_red < pow_fit.chi2_red
+    tol = hypot3(s.error("slope"), 0.10 * cands[best])
+    ok = abs(s["slope"] - cands[best]) <= tol and log_better
+    return Check("log-msd", verdict(ok), expected=cands[best], measured=s["slope"], error=s.error("slope"),
+                 tolerance=tol,
+                 reason=(f"slope of <R^2> vs ln t for t >= 30 tau0 against 6 D0 tau0 with tau_v '{best}' "
+                         f"({'supported by the velocity correlations' if supported else 'nearest'}) "
+                         "(candidates: " + ", ".join(f"{n} {v:.4g}" for n, v in cands.items()) + "); "
+                         f"chi2/dof log law {log_fit.chi2_red:.3g} vs power law {pow_fit.chi2_red:.3g} "
+                         f"({'log law better' if log_better else 'a power law fits better: not logarithmic'}); "
+                         "tolerance 3 sigma (+) 10 % (issue 4 acceptance)"))
+
+
+# ------------------------------------------------------------------ time-averaged MSD, constant eps
+def check_tamsd_delta_over_t(ds, spec, kp, hom) -> list[Check]:
+    if kp is None:
+        return [not_applicable("tamsd-delta-over-t", "Delta/t scaling is for constant eps < 1"),
+                not_applicable("tamsd-aging", "1/t aging is for constant eps < 1")]
+    if "tamsd_replica" not in ds:
+        return [not_applicable(n, "dataset has no uniform grid (TAMSD)") for n in ("tamsd-delta-over-t",
+                                                                                   "tamsd-aging")]
+    lengths, lags = ds.length.values, ds.lag.values
+    gate = [hom.gate(n, float(lengths[-1]), "the time-averaged MSD") for n in ("tamsd-delta-over-t",
+                                                                               "tamsd-aging")]
+    if gate[0]:
+        return gate
+    per = ds.tamsd_replica.values  # (R, length, lag)
+    t = lengths[-1]
+    m = (lags >= 10 * kp.tau0) & (lags <= t / 10)
+    out = []
+    if m.sum() < 3:
+        out.append(not_applicable("tamsd-delta-over-t",
+                                  f"needs >= 3 lags in [10 tau0, t/10] = [{10 * kp.tau0:.3g}, {t / 10:.3g}]"))
+    else:
+        e, err = slope_jackknife(lags, per[:, -1, :], m)
+        tol = hypot3(err, EXPONENT_ACCURACY)
+        out.append(Check("tamsd-delta-over-t", verdict(abs(e - 1) <= tol), expected=1.0, measured=e, error=err,
+                         tolerance=tol,
+                         reason=(f"d ln<delta^2>/d ln Delta at t = {t:.3g} over Delta in [10 tau0, t/10]; "
+                                 "jackknife over replicas; tolerance 3 sigma (+) 0.1 (issue 4 acceptance)")))
+    # aging: exponent in t at a fixed lag tau0 << Delta
+    j = int(np.argmin(np.abs(lags - 10 * kp.tau0)))
+    mt = lengths >= 10 * lags[j]
+    if mt.sum() < 3:
+        out.append(not_applicable("tamsd-aging", "needs >= 3 lengths t >= 10 Delta"))
+    else:
+        e, err = slope_jackknife(lengths, per[:, :, j], mt)
+        tol = hypot3(err, EXPONENT_ACCURACY)
+        out.append(Check("tamsd-aging", verdict(abs(e + 1) <= tol), expected=-1.0, measured=e, error=err,
+                         tolerance=tol,
+                         reason=(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} over t >= 10 Delta; "
+                                 "jackknife over replicas; tolerance 3 sigma (+) 0.1")))
+    return out
+
+
+def check_tamsd_full(ds, spec, kp, hom) -> Check:
+    from ..analysis import fit_tamsd_model
+    from ..theory import tamsd as theory_tamsd
+
+    if kp is None or "tamsd" not in ds:
+        return not_applicable("tamsd-full-fit", "needs constant eps < 1 and a TAMSD")
+    lags, t_len = ds.lag.values, float(ds.length.values[-1])
+    gate = hom.gate("tamsd-full-fit", t_len, "the time-averaged MSD")
+    if gate:
+        return gate
+    y, e = ds.tamsd.values[-1], ds.tamsd_sem.values[-1]
+    fit = fit_tamsd_model(theory_tamsd, lags, t_len, y, e, p0=(kp.tau0, kp.tau_v0, kp.D0),
+                          bounds=([1e-3, 1e-3, 1e-3], [1e6, 1e6, 1e6]))
+    ok_pts = np.isfinite(y) & np.isfinite(e) & (e > 0)
+    pull = np.abs(y[ok_pts] - theory_tamsd(lags[ok_pts], t_len, *fit.values)) / e[ok_pts]
+    p = fit.params
+    return Check("tamsd-full-fit", verdict(pull.max() <= 3.0), expected="max |pull| <= 3",
+                 measured=float(pull.max()), tolerance=3.0,
+                 reason=(f"best fit of Eqs. S1-S3 to <delta^2(Delta)> at t = {t_len:.3g} (as Fig. S1): "
+                         f"tau0 = {p['tau0']:.4g} +- {fit.error('tau0'):.2g}, tau_v = {p['tau_v0']:.4g} +- "
+                         f"{fit.error('tau_v0'):.2g}, D0 = {p['D0']:.4g} +- {fit.error('D0'):.2g}, "
+                         f"chi2/dof {fit.chi2_red:.3g}; kinetic theory tau0 = {kp.tau0:.4g}"))
+
+
+# ------------------------------------------------------------------ viscoelastic
+def check_visco_cooling(ds, spec, vp, hom) -> Check:
+    """T ~ t^(-5/3) for t >> tau0 (main text; Brilliantov-Poeschel, leading order in c1)."""
+    name = "visco-cooling"
+    if vp is None:
+        return not_applicable(name, "the t^(-5/3) law is for viscoelastic restitution")
+    k = finite_times(ds) + 1
+    t, T = ds.time.values[:k], ds.temperature.values[:, :k]
+    t_lo, t_hi = 30 * vp.tau0, hom.limit(float(t[-1]))
+    m = (t >= t_lo) & (t <= t_hi)
+    if m.sum() < 5:
+        return (hom.gate(name, 100 * vp.tau0, "the late-time cooling law")
+                or not_applicable(name, f"needs >= 5 samples in [30 tau0, t_end] (tau0 = {vp.tau0:.3g})"))
+    e, err = slope_jackknife(t, T, m)
+    # the exponent of T0 (1 + t/tau0)^(-5/3) over the same window (-> -5/3 for t >> tau0)
+    expected = float(np.polyfit(np.log(t[m]), np.log1p(t[m] / vp.tau0) * (-5.0 / 3.0), 1)[0])
+    T_lo = float(np.nanmean(T[:, m][:, 0]))
+    # the law is leading order in c1: next-order terms are O(c1 (T/m)^(1/10)) relative, at the window's start
+    model = 5.0 / 3.0 * spec.restitution.c1 * (T_lo / spec.system.mass) ** 0.1
+    tol = hypot3(err, model)
+    return Check(name, verdict(abs(e - expected) <= tol), expected=expected, measured=e, error=err, tolerance=tol,
+                 reason=(f"d ln T / d ln t over t in [{t[m][0]:.3g}, {t[m][-1]:.3g}] (>= 30 tau0, tau0 = "
+                         f"{vp.tau0:.3g} leading order in c1) against (1 + t/tau0)^(-5/3) over the same window; "
+                         "jackknife over replicas; tolerance 3 sigma (+) 5/3 c1 (T/m)^(1/10) (next order in c1)"))
+
+
+def visco_crossover_lag(vp, t):
+    """Delta_c = tau_v(0) (t/tau0)^(5/6): below it the Delta^(7/6)/t bound (S13: k2 range), above it the
+    SBM bound Delta/t^(5/6) (S18); ballistic lags end near it too (tau_v grows as t^(5/6))."""
+    return vp.tau_v0 * (t / vp.tau0) ** (5.0 / 6.0)
+
+
+def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
+    names = ("tamsd-visco-bounds", "tamsd-visco-aging")
+    if vp is None:
+        return [not_applicable(n, "the Delta^(7/6)/t and Delta/t^(5/6) bounds are for viscoelastic restitution")
+                for n in names]
+    if "tamsd_replica" not in ds:
+        return [not_applicable(n, "dataset has no uniform grid (TAMSD)") for n in names]
+    lengths, lags = ds.length.values, ds.lag.values
+    gate = [hom.gate(n, float(lengths[-1]), "the time-averaged MSD") for n in names]
+    if gate[0]:
+        return gate
+    per = ds.tamsd_replica.values
+    t = float(lengths[-1])
+    out = []
+    lo = visco_crossover_lag(vp, t)
+    m = (lags >= lo) & (lags <= t / 10)
+    if m.sum() < 3:
+        out.append(not_applicable(names[0], f"needs >= 3 lags in [Delta_c, t/10] = [{lo:.3g}, {t / 10:.3g}]"))
+    else:
+        e, err = slope_jackknife(lags, per[:, -1, :], m)
+        idx = np.nonzero(m)[0]
+        half = len(idx) // 2
+        parts = [slope_jackknife(lags, per[:, -1, :], np.isin(np.arange(len(lags)), p))
+                 for p in (idx[:half + 1], idx[half:])]
+        tol = hypot3(err)
+        ok = (1.0 - tol <= e <= 7.0 / 6.0 + tol
+              and all(1.0 - hypot3(pe) <= pv <= 7.0 / 6.0 + hypot3(pe) for pv, pe in parts))
+        out.append(Check(names[0], verdict(ok), expected="1 <= exponent <= 7/6", measured=e, error=err,
+                         tolerance=tol,
+                         reason=(f"d ln<delta^2>/d ln Delta at t = {t:.3g} over Delta in [Delta_c, t/10] = "
+                                 f"[{lo:.3g}, {t / 10:.3g}], Delta_c = tau_v(0) (t/tau0)^(5/6) (S13): lying "
+                                 "between the bounds Delta^(7/6)/t (S16) and Delta/t^(5/6) (S18) means an "
+                                 "exponent between 7/6 and 1; halves of the window: "
+                                 + ", ".join(f"{pv:.3f} +- {pe:.2g}" for pv, pe in parts)
+                                 + "; jackknife over replicas; tolerance 3 sigma (the bounds are the paper's)")))
+    # exponent in t at a fixed lag: from -5/6 (SBM regime, Delta >> Delta_c(t)) towards -1 (t large)
+    j = int(np.argmin(np.abs(lags - vp.tau0)))
+    mt = (lengths >= max(10 * lags[j], 10 * vp.tau0)) & np.all(np.isfinite(per[:, :, j]), axis=0)
+    idx = np.nonzero(mt)[0]
+    if len(idx) < 5:
+        out.append(not_applicable(names[1], f"needs >= 5 lengths t >= max(10 Delta, 10 tau0) at Delta = "
+                                            f"{lags[j]:.3g}"))
+        return out
+    half = len(idx) // 2
+    early = slope_jackknife(lengths, per[:, :, j], np.isin(np.arange(len(lengths)), idx[:half + 1]))
+    late = slope_jackknife(lengths, per[:, :, j], np.isin(np.arange(len(lengths)), idx[half:]))
+    drift_err = math.hypot(*(0.0 if not math.isfinite(x) else x for x in (early[1], late[1])))
+    ok = (late[0] < early[0] - 3 * drift_err and late[0] >= -1.0 - hypot3(late[1]) and early[0] > -1.0)
+    out.append(Check(names[1], verdict(ok), expected=f"-1 <= late < early ({early[0]:.3f})", measured=late[0],
+                     error=late[1], tolerance=hypot3(late[1]),
+                     reason=(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} (~ tau0): early half of t in "
+                             f"[{lengths[idx[0]]:.3g}, {lengths[idx[half]]:.3g}] {early[0]:.3f} +- {early[1]:.2g}, "
+                             f"late half [{lengths[idx[half]]:.3g}, {lengths[idx[-1]]:.3g}] {late[0]:.3f} +- "
+                             f"{late[1]:.2g}: the exponent must fall by > 3 sigma (from -5/6 towards -1, Fig. 3 "
+                             "inset) and not below -1; a constant-eps 1/t law has no drift; jackknife over replicas")))
+    return out
+
+
+# ------------------------------------------------------------------ ergodicity
+def check_ergodicity(ds, spec, hom) -> Check:
+    """eps = 1: <delta^2(Delta)> = <R^2(Delta)>; eps < 1: they differ."""
+    if spec.model != "edmd":
+        return not_applicable("ergodic-control", "the SBM model is checked against its own theory")
+    if "tamsd" not in ds:
+        return not_applicable("ergodic-control", "dataset has no TAMSD")
+    elastic = spec.restitution.law == "constant" and spec.restitution.value == 1.0
+    name = "ergodic-control" if elastic else "nonergodic"
+    lags, t_len = ds.lag.values, float(ds.length.values[-1])
+    gate = hom.gate(name, t_len, "the time-averaged MSD")
+    if gate:
+        return gate
+    j = int(np.argmin(np.abs(lags - t_len / 100)))
+    lag = lags[j]
+    d2, d2e = float(ds.tamsd.values[-1, j]), float(ds.tamsd_sem.values[-1, j])
+    time = ds.time.values
+    R2 = np.array([np.interp(lag, time, r) for r in ds.msd.values])
+    r2, r2e = R2.mean(), (R2.std(ddof=1) / math.sqrt(len(R2)) if len(R2) > 1 else 0.0)
+    diff, err = d2 - r2, math.hypot(d2e, r2e)
+    tol = 3 * err + 0.02 * r2  # 2 %: interpolation of <R^2> on the log grid
+    if elastic:
+        return Check(name, verdict(abs(diff) <= tol), expected=r2, measured=d2, error=err, tolerance=tol,
+                     reason=f"eps = 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} equals <R^2(Delta)>; "
+                            "tolerance 3 sigma + 2 % (interpolation of <R^2> on the log grid)")
+    return Check(name, verdict(abs(diff) > tol), expected=f"!= {r2:.4g}", measured=d2, error=err, tolerance=tol,
+                 reason=f"eps < 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} differs from <R^2(Delta)> "
+                        "by more than 3 sigma + 2 % (interpolation of <R^2> on the log grid)")
+
+
+# ------------------------------------------------------------------ dispatch
+def edmd_checks(ds, spec, hom=None) -> list[Check]:
+    """Every check of an EDMD dataset; ``hom`` the HCS monitor if already computed."""
+    from .stability import stability_checks
+
+    kp, vp = kinetic(spec), visco(spec)
+    hom = hom if hom is not None else homogeneity(ds, spec)
+    checks = stability_checks(ds, spec)
+    checks.append(check_hcs(hom, spec))
+    if is_viscoelastic(spec):
+        checks.append(check_visco_cooling(ds, spec, vp, hom))
+        checks += check_visco_bounds(ds, spec, vp, hom)
+    else:
+        checks += [check_haff(ds, spec, kp, hom), check_haff_local(ds, spec, kp, hom),
+                   check_tau_v(ds, spec, kp, hom), check_log_msd(ds, spec, kp, hom)]
+        checks += check_tamsd_delta_over_t(ds, spec, kp, hom)
+        checks.append(check_tamsd_full(ds, spec, kp, hom))
+    checks.append(check_ergodicity(ds, spec, hom))
+    return checks
+
+
+def run_checks(ds) -> list[Check]:
+    """Every check of one dataset (a study dataset gets the study checks)."""
+    from .compare import check_sbm_theory
+    from .speed import study_checks
+
+    if is_study(ds):
+        return study_checks(ds)
+    spec = scene(ds)
+    if spec.model == "sbm":
+        return check_sbm_theory(ds, spec)
+    return edmd_checks(ds, spec)

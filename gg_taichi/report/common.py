@@ -1,0 +1,143 @@
+"""What every part of the report shares: the check record, the error type, the scene.
+
+A :class:`Check` is one verdict of the report (and one row of its JSON):
+``expected`` is the theory (a number or a statement), ``measured`` +- ``error``
+the data, ``tolerance`` the allowed deviation and ``reason`` how both were
+obtained and why the tolerance is what it is.  Tolerances are built from the
+measured uncertainties (3 sigma) plus, where a formula is itself approximate,
+its stated accuracy -- never from constants chosen to make a verdict pass.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import specs as specs_mod
+
+VERDICTS = ("pass", "fail", "not applicable")
+
+
+class ReportError(ValueError):
+    """A file that cannot be reported on (one line, exit code 2)."""
+
+
+@dataclass
+class Check:
+    name: str
+    verdict: str  # "pass" | "fail" | "not applicable"
+    expected: float | str | None = None
+    measured: float | None = None
+    error: float | None = None
+    tolerance: float | str | None = None
+    reason: str = ""
+
+    def __post_init__(self):
+        if self.verdict not in VERDICTS:
+            raise ValueError(f"verdict must be one of {VERDICTS}, got {self.verdict!r}")
+        for key in ("expected", "measured", "error", "tolerance"):
+            value = getattr(self, key)
+            if isinstance(value, (np.floating, np.integer)):
+                setattr(self, key, float(value))
+
+
+def not_applicable(name: str, reason: str) -> Check:
+    return Check(name, "not applicable", reason=reason)
+
+
+def verdict(ok: bool) -> str:
+    return "pass" if ok else "fail"
+
+
+def scene(ds):
+    """The spec a dataset was run from (its ``spec`` attribute, YAML)."""
+    return specs_mod.parse_spec(ds.attrs["spec"])
+
+
+def is_constant_cooling(spec) -> bool:
+    """EDMD with a constant eps < 1: Haff's law and Eqs. 1-7, S1-S9 apply."""
+    r = spec.restitution
+    return spec.model == "edmd" and r.law == "constant" and r.value < 1.0
+
+
+def is_elastic(spec) -> bool:
+    r = spec.restitution
+    return spec.model == "edmd" and r.law == "constant" and r.value == 1.0
+
+
+def is_viscoelastic(spec) -> bool:
+    return spec.model == "edmd" and spec.restitution.law == "viscoelastic"
+
+
+def kinetic(spec):
+    """Kinetic-theory numbers (tau_c, tau0 with a2, tau_v candidates, D0) for constant eps < 1."""
+    from ..theory import kinetic_parameters
+
+    if not is_constant_cooling(spec):
+        return None
+    s, r = spec.system, spec.restitution
+    return kinetic_parameters(s.n_particles, s.box_length, s.radius, s.mass, spec.initial.temperature, r.value)
+
+
+@dataclass(frozen=True)
+class ViscoParameters:
+    """Viscoelastic scene: tau_c(0), the leading-order cooling time tau0 of T ~ (1+t/tau0)^(-5/3),
+    tau_v(0) = 3 tau_c(0)/2 and D0 = T0 tau_v(0)/m (paper's main text and Eqs. S10-S11)."""
+
+    tau_c0: float
+    tau0: float
+    tau_v0: float
+    D0: float
+
+
+def visco(spec):
+    from ..theory import collision_time, viscoelastic_tau0
+
+    if not is_viscoelastic(spec):
+        return None
+    s, T0 = spec.system, spec.initial.temperature
+    tau_c = float(collision_time(s.n_particles, s.box_length, s.radius, s.mass, T0))
+    tau0 = float(viscoelastic_tau0(s.n_particles, s.box_length, s.radius, s.mass, T0, spec.restitution.c1))
+    tau_v = 1.5 * tau_c
+    return ViscoParameters(tau_c, tau0, tau_v, T0 * tau_v / s.mass)
+
+
+def mean_sem(rows):
+    """Mean and standard error over the first axis (replicas); SE NaN for one replica."""
+    rows = np.asarray(rows, dtype=float)
+    mean = np.nanmean(rows, axis=0)
+    n = np.sum(np.isfinite(rows), axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sem = np.nanstd(rows, axis=0, ddof=1) / np.sqrt(n) if rows.shape[0] > 1 else np.full_like(mean, np.nan)
+    return mean, sem
+
+
+def slope_jackknife(x, per_replica, mask):
+    """Slope of ln y against ln x of the replica mean over ``mask``, delete-one jackknife error."""
+    lx = np.log(x[mask])
+
+    def slope(rows):
+        return np.polyfit(lx, np.log(rows.mean(0)[mask]), 1)[0]
+
+    full = float(slope(per_replica))
+    R = per_replica.shape[0]
+    if R < 2:
+        return full, float("nan")
+    loo = np.array([slope(np.delete(per_replica, k, axis=0)) for k in range(R)])
+    return full, float(np.sqrt((R - 1) / R * ((loo - loo.mean()) ** 2).sum()))
+
+
+def hypot3(err, model=0.0):
+    """3 sigma combined in quadrature with a model accuracy (NaN sigma counts as 0)."""
+    err = 0.0 if err is None or not math.isfinite(err) else err
+    return math.hypot(3.0 * err, model)
+
+
+def finite_times(ds):
+    """Index of the last log-grid sample with a finite temperature in every replica.
+
+    A run stopped early (``complete = "false"``) keeps NaN after the stop.
+    """
+    T = ds.temperature.values
+    ok = np.all(np.isfinite(T), axis=0)
+    return int(np.nonzero(ok)[0].max()) if ok.any() else -1

@@ -1,0 +1,479 @@
+"""Figures of one dataset (or of an EDMD/SBM pair), each with its theory and a caption.
+
+Every figure returns ``(caption, base64 PNG)``; the caption says what the reader
+should see. Error bars are one standard error over replicas (the analysis
+module's convention); axes carry the symbols and the simulation units of the
+spec (lengths in box units, energy with k_B = 1, time = length sqrt(mass/energy)).
+
+Figures: T(t) with Haff's law (Eq. 1) or T ~ (1+t/tau0)^(-5/3), residuals below;
+Fig. 2 top/bottom (constant eps) or Fig. 3 top/bottom with the inset
+(viscoelastic); Fig. S1 (<delta^2>/Delta with Eqs. S1-S3 or S10-S11); velocity
+correlations against Eq. 5; EB(Delta); the HCS monitor; the stability
+invariants of hard cases; SBM datasets against their exact theory; EDMD against
+SBM on the same scene.
+"""
+
+import base64
+import io
+import math
+
+import numpy as np
+
+from .common import finite_times, is_viscoelastic, kinetic, mean_sem, scene, visco
+
+DPI = 100
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def new_figure(*args, **kwargs):
+    return _plt().subplots(*args, **kwargs)
+
+
+def png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    _plt().close(fig)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _errorbar(ax, x, rows, fmt="o", **kw):
+    mean, sem = mean_sem(rows)
+    ok = np.isfinite(mean) & (x > 0)
+    ax.errorbar(x[ok], mean[ok], None if not np.isfinite(sem[ok]).any() else np.nan_to_num(sem[ok]),
+                fmt=fmt, ms=3, capsize=0, **kw)
+    return mean, sem
+
+
+# ------------------------------------------------------------------ temperature
+def fig_temperature(ds, spec, kp, vp):
+    from .. import theory
+
+    plt = _plt()
+    k = finite_times(ds) + 1
+    t = ds.time.values[1:k]
+    T = ds.temperature.values[:, 1:k]
+    T0 = spec.initial.temperature
+    fig, (a, b) = plt.subplots(2, 1, figsize=(6.4, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
+    Tm, Te = _errorbar(a, t, T, label="EDMD (bars: 1 SE over replicas)")
+    law, tau0 = None, None
+    if kp is not None:
+        tau0, law = kp.tau0, theory.haff_temperature(t, T0, kp.tau0)
+        a.plot(t, law, "r-", label=rf"Haff, Eq. 1 ($\tau_0$ = {kp.tau0:.3g}, kinetic theory)")
+        a.plot(t, T0 * (t / kp.tau0) ** (-5.0 / 3.0), "c:", lw=1, label=r"$t^{-5/3}$ (viscoelastic law, reference)")
+        what = "Haff's law"
+    elif vp is not None:
+        tau0, law = vp.tau0, theory.viscoelastic_temperature(t, T0, vp.tau0)
+        a.plot(t, law, "r-", label=rf"$T_0(1+t/\tau_0)^{{-5/3}}$ ($\tau_0$ = {vp.tau0:.3g}, leading order in $c_1$)")
+        a.plot(t, T0 * (t / vp.tau0) ** -2.0, "c:", lw=1, label=r"$t^{-2}$ (Haff's long-time law, reference)")
+        what = "the viscoelastic t^(-5/3) law"
+    else:
+        a.axhline(T0, color="r", label=r"$T_0$ (elastic: constant)")
+        law = np.full_like(t, T0)
+        what = "a constant temperature (elastic)"
+    a.set(xscale="log", yscale="log", ylabel=r"granular temperature $T(t)$ [energy]")
+    a.legend(fontsize=8)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        b.errorbar(t, Tm / law - 1, np.nan_to_num(Te / law), fmt="o", ms=3)
+    b.axhline(0, color="r")
+    b.set(xscale="log", xlabel=r"time $t$ [time]", ylabel=r"$T/T_{\rm theory}-1$ [1]")
+    return (f"Granular temperature against {what}, relative residuals below. In the homogeneous cooling state "
+            "the data should follow the red line within their error bars (Haff: within ~2 %, the accuracy of "
+            "Enskog kinetic theory; viscoelastic: the leading-order law bends towards t^(-5/3) late); the dotted "
+            "line is the other cooling law, for contrast.", png(fig))
+
+
+# ------------------------------------------------------------------ Fig. 2 / Fig. 3 top
+def _msd_axes(ax, ds, k):
+    t = ds.time.values[1:k]
+    _errorbar(ax, t, ds.msd.values[:, 1:k], fmt="o", color="tab:blue", label=r"$\langle R^2(t)\rangle$ EDMD")
+    if "tamsd" in ds:
+        lags, t_len = ds.lag.values, float(ds.length.values[-1])
+        y, e = ds.tamsd.values[-1], ds.tamsd_sem.values[-1]
+        ok = np.isfinite(y)
+        ax.errorbar(lags[ok], y[ok], np.nan_to_num(e[ok]), fmt="s", ms=3, color="k",
+                    label=rf"$\langle\overline{{\delta^2(\Delta)}}\rangle$, $t$ = {t_len:.3g}")
+    return t
+
+
+def fig2_top(ds, spec, kp):
+    from .. import theory
+
+    fig, ax = new_figure(figsize=(6.6, 4.8))
+    k = finite_times(ds) + 1
+    t = _msd_axes(ax, ds, k)
+    v0sq = 3 * spec.initial.temperature / spec.system.mass
+    ax.plot(t[t < 10 * kp.tau_c0], v0sq * t[t < 10 * kp.tau_c0] ** 2, "g--", lw=1,
+            label=r"ballistic $3(T_0/m)\,t^2$")
+    for name, tv in kp.tau_v_candidates.items():
+        D0 = spec.initial.temperature * tv / spec.system.mass
+        ax.plot(t, theory.msd(t, kp.tau0, tv, D0), lw=1, label=rf"Eq. 6, $\tau_v$ {name}")
+    tl = t[t > 3 * kp.tau0]
+    ax.plot(tl, theory.msd_long_time(tl, kp.tau0, kp.D0), "r:", lw=1.5, label=r"log law $6D_0\tau_0\ln(t/\tau_0)$")
+    if "tamsd" in ds:
+        lags, t_len = ds.lag.values, float(ds.length.values[-1])
+        ax.plot(lags, theory.tamsd(lags, t_len, kp.tau0, kp.tau_v0, kp.D0), "k--", lw=1, label="Eqs. S1-S3")
+        ll = lags[(lags > kp.tau0) & (lags < t_len / 3)]
+        ax.plot(ll, theory.tamsd_asymptote(ll, t_len, kp.tau0, kp.tau_v0, kp.D0), "m:", lw=1.5,
+                label=r"$\Delta/t$: $6D_0\tau_0C(\beta)\Delta/t$ (S9)")
+    ax.set(xscale="log", yscale="log", xlabel=r"time $t$, lag $\Delta$ [time]", ylabel=r"MSD [length$^2$]")
+    ax.legend(fontsize=7, ncol=2)
+    return ("Fig. 2 top: the ensemble MSD is ballistic (t^2, green) then logarithmic (red dotted, Eq. 6); the "
+            "time-averaged MSD at the longest trajectory is ballistic at short lags, then grows like Delta/t "
+            "(magenta, S9) and stays far below <R^2>: nonergodicity. Lines: the paper's theory with the "
+            "kinetic-theory tau0, tau_v and D0 (one curve per tau_v candidate).", png(fig))
+
+
+def fig3_top(ds, spec, vp):
+    from .. import theory
+
+    fig, ax = new_figure(figsize=(6.6, 4.8))
+    k = finite_times(ds) + 1
+    t = _msd_axes(ax, ds, k)
+    tl = t[t > 3 * vp.tau0]
+    ax.plot(t, theory.viscoelastic_msd(t, vp.tau0, vp.tau_v0, vp.D0), "b-", lw=1,
+            label=r"$6D_0[\tau-\tau_v(1-e^{-\tau/\tau_v})]$, $\tau=6\tau_0^{5/6}t^{1/6}$")
+    ax.plot(tl, theory.viscoelastic_msd_long_time(tl, vp.tau0, vp.D0), "r:", lw=1.5,
+            label=r"$t^{1/6}$: $36D_0\tau_0^{5/6}t^{1/6}$")
+    if "tamsd" in ds:
+        from .checks import visco_crossover_lag
+
+        lags, t_len = ds.lag.values, float(ds.length.values[-1])
+        y = ds.tamsd.values[-1]
+        dc = visco_crossover_lag(vp, t_len)
+        ll = lags[(lags > vp.tau_v0) & (lags < t_len / 3)]
+        ax.plot(ll, theory.viscoelastic_tamsd_sbm_asymptote(ll, t_len, vp.tau0, vp.D0), "m--", lw=1,
+                label=r"bound $\Delta/t^{5/6}$ (S18, amplitude $36D_0\tau_0^{5/6}$)")
+        j = int(np.argmin(np.abs(lags - dc)))
+        if np.isfinite(y[j]):  # S16's amplitude is left open by the paper: drawn through the data at Delta_c
+            amp = y[j] * t_len / lags[j] ** (7.0 / 6.0)
+            ax.plot(ll, theory.viscoelastic_bound_ballistic(ll, t_len, amp), "g--", lw=1,
+                    label=r"bound $\Delta^{7/6}/t$ (S16, through the data at $\Delta_c$)")
+        ax.axvline(dc, color="0.6", lw=0.8, ls=":")
+    ax.set(xscale="log", yscale="log", xlabel=r"time $t$, lag $\Delta$ [time]", ylabel=r"MSD [length$^2$]")
+    ax.legend(fontsize=7)
+    return ("Fig. 3 top (viscoelastic): <R^2(t)> approaches t^(1/6) for t >> tau0 (red dotted); the "
+            "time-averaged MSD lies between the dashed bounds Delta^(7/6)/t and Delta/t^(5/6) past the crossover "
+            "lag Delta_c = tau_v(0) (t/tau0)^(5/6) (grey line), without one universal slope.", png(fig))
+
+
+def fig_msd_elastic(ds, spec):
+    """eps = 1 (ergodic control): ballistic t^2, then diffusive 6 D t; <delta^2> on top of <R^2>."""
+    from ..theory import collision_time
+
+    fig, ax = new_figure(figsize=(6.6, 4.8))
+    k = finite_times(ds) + 1
+    t = _msd_axes(ax, ds, k)
+    s, T0 = spec.system, spec.initial.temperature
+    tau_v = 1.5 * float(collision_time(s.n_particles, s.box_length, s.radius, s.mass, T0))
+    D = T0 * tau_v / s.mass
+    ax.plot(t, 6 * D * (t - tau_v * -np.expm1(-t / tau_v)), "r-", lw=1,
+            label=r"$6D[t-\tau_v(1-e^{-t/\tau_v})]$, Enskog $D=T_0\tau_v/m$")
+    ax.set(xscale="log", yscale="log", xlabel=r"time $t$, lag $\Delta$ [time]", ylabel=r"MSD [length$^2$]")
+    ax.legend(fontsize=7)
+    return ("Elastic control: the ensemble MSD is ballistic, then diffusive (6 D t, Enskog D); the "
+            "time-averaged MSD lies on top of it (ergodic), unlike the cooling gas.", png(fig))
+
+
+# ------------------------------------------------------------------ Fig. 2 / Fig. 3 bottom
+def _aging_lines(ax, ds):
+    lags, lengths = ds.lag.values, ds.length.values
+    picks = np.unique(np.linspace(0, len(lags) - 1, 6).astype(int))[1:-1]
+    for j in picks:
+        y = ds.tamsd.values[:, j]
+        ok = np.isfinite(y)
+        ax.errorbar(lengths[ok], y[ok], np.nan_to_num(ds.tamsd_sem.values[ok, j]), fmt="o-", ms=3,
+                    label=rf"$\Delta$ = {lags[j]:.3g}")
+    return picks
+
+
+def fig2_bottom(ds, spec, kp):
+    from .. import theory
+
+    fig, ax = new_figure(figsize=(6.6, 4.6))
+    picks = _aging_lines(ax, ds)
+    lengths, lags = ds.length.values, ds.lag.values
+    for n, j in enumerate(picks):
+        tt = lengths[lengths >= 10 * lags[j]]
+        if len(tt):
+            ax.plot(tt, theory.tamsd_asymptote(lags[j], tt, kp.tau0, kp.tau_v0, kp.D0), "k:", lw=1,
+                    label=r"slope $-1$: $6D_0\tau_0C(\beta)\Delta/t$ (S9)" if n == 0 else None)
+    ax.set(xscale="log", yscale="log", xlabel=r"trajectory length $t$ [time]",
+           ylabel=r"$\langle\overline{\delta^2(\Delta)}\rangle$ [length$^2$]")
+    ax.legend(fontsize=7)
+    return ("Fig. 2 bottom: aging. At fixed lag the time-averaged MSD falls like 1/t once t >> Delta "
+            "(dotted lines of slope -1, S9 with kinetic theory): the longer the gas has cooled, the slower its "
+            "particles.", png(fig))
+
+
+def fig3_bottom(ds, spec, vp):
+    fig, ax = new_figure(figsize=(6.6, 4.6))
+    picks = _aging_lines(ax, ds)
+    lengths, lags = ds.length.values, ds.lag.values
+    y_ref = np.nanmax(ds.tamsd.values[-1, picks[0]])
+    tt = lengths[lengths >= 10 * lags[picks[0]]]
+    if len(tt):
+        ax.plot(tt, y_ref * (tt / tt[-1]) ** (-5.0 / 6.0) * 3, "m--", lw=1, label=r"slope $-5/6$")
+        ax.plot(tt, y_ref * (tt / tt[-1]) ** -1.0 / 3, "g--", lw=1, label=r"slope $-1$")
+    ax.set(xscale="log", yscale="log", xlabel=r"trajectory length $t$ [time]",
+           ylabel=r"$\langle\overline{\delta^2(\Delta)}\rangle$ [length$^2$]")
+    ax.legend(fontsize=7, loc="lower left")
+    inset = ax.inset_axes([0.6, 0.6, 0.37, 0.36])
+    j = int(np.argmin(np.abs(lags - vp.tau0)))
+    per = ds.tamsd_replica.values[:, :, j] if "tamsd_replica" in ds else ds.tamsd.values[None, :, j]
+    m = (lengths >= 3 * lags[j]) & np.all(np.isfinite(per), axis=0)
+    if m.sum() >= 3:
+        lx = np.log(lengths[m])
+        slopes = np.array([np.gradient(np.log(r[m]), lx) for r in per])
+        mean, sem = mean_sem(slopes)
+        inset.errorbar(lengths[m], mean, np.nan_to_num(sem), fmt="o-", ms=2)
+    inset.axhline(-5.0 / 6.0, color="m", ls="--", lw=1)
+    inset.axhline(-1.0, color="g", ls="--", lw=1)
+    inset.set_xscale("log")
+    inset.set_title(rf"local slope in $t$, $\Delta$ = {lags[j]:.3g}", fontsize=7)
+    inset.tick_params(labelsize=6)
+    return ("Fig. 3 bottom (viscoelastic): the time-averaged MSD against the trajectory length at fixed lags; "
+            "the inset shows the local slope d ln<delta^2>/d ln t at Delta ~ tau0 moving from -5/6 (magenta) "
+            "towards -1 (green) as t grows.", png(fig))
+
+
+# ------------------------------------------------------------------ Fig. S1
+def fig_s1(ds, spec, kp, vp):
+    from .. import theory
+
+    fig, ax = new_figure(figsize=(6.6, 4.6))
+    lags, lengths = ds.lag.values, ds.length.values
+    colors = _plt().rcParams["axes.prop_cycle"].by_key()["color"]
+    for n, i in enumerate(sorted({len(lengths) - 1, len(lengths) // 2, (3 * len(lengths)) // 4})):
+        t_len = float(lengths[i])
+        y, e = ds.tamsd.values[i], ds.tamsd_sem.values[i]
+        ok = np.isfinite(y) & (lags <= t_len)
+        if ok.sum() < 2:
+            continue
+        c = colors[n % len(colors)]
+        ax.errorbar(lags[ok], y[ok] / lags[ok], np.nan_to_num(e[ok]) / lags[ok], fmt="o-", ms=3, lw=0.6, color=c,
+                    label=rf"EDMD, $t$ = {t_len:.3g}")
+        d = lags[ok]
+        if kp is not None:
+            th = theory.tamsd(d, t_len, kp.tau0, kp.tau_v0, kp.D0)
+            ax.plot(d, th / d, "-", color=c, lw=1.2, label="Eqs. S1-S3 (kinetic theory)" if n == 0 else None)
+        else:
+            th = theory.viscoelastic_tamsd(d, t_len, vp.tau0, vp.tau_v0, vp.D0)
+            ax.plot(d, th / d, "-", color=c, lw=1.2, label="Eqs. S10-S11 (kinetic theory)" if n == 0 else None)
+            th2 = theory.viscoelastic_tamsd(d, t_len, 25.0, 2.0, 2.0)
+            ax.plot(d, th2 / d, "--", color=c, lw=1, label=r"S10-S11, paper's $\tau_0$=25, $\tau_v$=2, $D_0$=2"
+                    if n == 0 else None)
+            dd = d[d > vp.tau_v0 * (t_len / vp.tau0) ** (5 / 6)]
+            if len(dd):
+                ax.plot(dd, theory.viscoelastic_tamsd_sbm_asymptote(dd, t_len, vp.tau0, vp.D0) / dd, ":",
+                        color=c, lw=1, label=r"$\Delta/t^{5/6}$ asymptote (S18)" if n == 0 else None)
+    ax.set(xscale="log", yscale="log", xlabel=r"lag $\Delta$ [time]",
+           ylabel=r"$\langle\overline{\delta^2(\Delta)}\rangle/\Delta$ [length$^2$/time]")
+    ax.legend(fontsize=7)
+    full = "S1-S3" if kp is not None else "S10-S11"
+    return (f"Fig. S1: the time-averaged MSD divided by the lag, with the full expression (Eqs. {full}). A plateau "
+            "is the Delta/t law (constant eps); a slow rise like Delta^(1/6) is the viscoelastic transient. The "
+            "solid lines use kinetic theory, not a fit.", png(fig))
+
+
+# ------------------------------------------------------------------ velocity correlations
+def fig_velocity(ds, spec, kp, vp):
+    from .. import theory
+    from ..analysis import velocity_correlation
+
+    k = finite_times(ds) + 1
+    t = ds.time.values[:k]
+    est = velocity_correlation(ds.velocity.values[:, :k], 0, normalize=True)
+    fig, ax = new_figure(figsize=(6.4, 4.4))
+    ok = (t > 0) & (est.mean > 0)
+    ax.errorbar(t[ok], est.mean[ok], np.nan_to_num(est.sem[ok]), fmt="o", ms=3, label="EDMD")
+    tt = t[t > 0]
+    if kp is not None:
+        for name, tv in kp.tau_v_candidates.items():
+            c = theory.velocity_correlation(0.0, tt, kp.tau0, tv, spec.initial.temperature * tv / spec.system.mass)
+            ax.plot(tt, c / (spec.initial.temperature / spec.system.mass), lw=1, label=rf"Eq. 5, $\tau_v$ {name}")
+        law = "Eq. 5, C(0,t)/C(0,0) = (1 + t/tau0)^(-beta-1)"
+    elif vp is not None:
+        x = 1 + tt / vp.tau0
+        ax.plot(tt, x ** (-5 / 6) * np.exp(-6 * vp.tau0 * (x ** (1 / 6) - 1) / vp.tau_v0), "r-", lw=1,
+                label=r"$\sqrt{T/T_0}\,e^{-\tau(t)/\tau_v}$, $\tau = 6\tau_0[(1+t/\tau_0)^{1/6}-1]$")
+        law = "the rescaled-time exponential of the viscoelastic clock (Eq. 5's analogue)"
+    else:
+        law = "exp(-t/tau_v) for the elastic gas"
+    ax.set(xscale="log", yscale="log", ylim=(max(1e-4, np.nanmin(est.mean[ok]) / 2) if ok.any() else 1e-4, 1.5),
+           xlabel=r"time $t$ [time]", ylabel=r"$\langle v(0)\cdot v(t)\rangle/\langle v^2(0)\rangle$ [1]")
+    ax.legend(fontsize=7)
+    return (f"Velocity autocorrelation from t1 = 0 against {law}. The data should follow one of the "
+            "candidate curves (the tau-v-candidate check names which); their spread is the uncertainty of "
+            "tau_v(0) in kinetic theory.", png(fig))
+
+
+# ------------------------------------------------------------------ EB
+def fig_eb(ds):
+    fig, ax = new_figure(figsize=(6.4, 4.2))
+    lags, lengths = ds.lag.values, ds.length.values
+    for i in sorted({len(lengths) - 1, len(lengths) // 2, (3 * len(lengths)) // 4}):
+        eb = ds.tamsd_eb.values[i]
+        ok = np.isfinite(eb) & (eb > 0)
+        ax.plot(lags[ok], eb[ok], "o-", ms=3, label=rf"$t$ = {lengths[i]:.3g}")
+    ax.set(xscale="log", yscale="log", xlabel=r"lag $\Delta$ [time]",
+           ylabel=r"EB $=\langle(\overline{\delta^2})^2\rangle/\langle\overline{\delta^2}\rangle^2-1$ [1]")
+    ax.legend(fontsize=7)
+    return ("Ergodicity-breaking parameter of the single-particle time-averaged MSDs against the lag. For an "
+            "ergodic process EB -> 0 as Delta/t -> 0 (like Delta/t for Brownian motion); a granular gas keeps "
+            "a finite scatter of the amplitudes. (Points over particles and replicas; no error bars.)", png(fig))
+
+
+# ------------------------------------------------------------------ HCS monitor
+def fig_hcs(hom):
+    from .homogeneity import THRESHOLD
+
+    fig, ax = new_figure(figsize=(6.4, 4.0))
+    t = hom.time
+    ok = t > 0
+    for x, name, c in ((hom.energy_ratio, "long-wavelength energy ratio $E_k/E_k^{th}$", "tab:red"),
+                       (hom.structure_factor, r"density $S(k_{\min})$", "tab:blue")):
+        mean = x.mean(0)
+        ax.plot(t[ok], mean[ok], "-", color=c, label=name + " (replica mean)")
+        ax.fill_between(t[ok], x.min(0)[ok], x.max(0)[ok], color=c, alpha=0.2, lw=0)
+    ax.axhline(THRESHOLD, color="k", ls="--", lw=1, label=f"breakdown threshold {THRESHOLD:g}")
+    if math.isfinite(hom.t_breakdown):
+        ax.axvline(hom.t_breakdown, color="k", lw=1.5, label=f"HCS breakdown t = {hom.t_breakdown:.3g}")
+    ax.set(xscale="log", yscale="log", xlabel=r"time $t$ [time]", ylabel="indicator [1]")
+    ax.legend(fontsize=7)
+    return ("HCS monitor: both indicators stay near 1 (bands: min-max over replicas) while the gas cools "
+            "homogeneously; a shear or cluster instability at k = 2 pi/L lifts them above the threshold, and "
+            "checks whose windows reach past that time are not applicable.", png(fig))
+
+
+# ------------------------------------------------------------------ stability invariants
+def fig_stability(ds, spec):
+    from .stability import carnahan_starling_z
+
+    panels = [v for v in ("min_gap", "momentum", "compressibility") if v in ds]
+    if not panels:
+        return None
+    fig, axes = new_figure(1, len(panels), figsize=(4.2 * len(panels), 3.6), squeeze=False)
+    t = ds.time.values
+    for ax, v in zip(axes[0], panels):
+        y = ds[v].values
+        if v == "momentum":
+            y = y / np.sqrt(ds.temperature.values / spec.system.mass)
+        for r in range(y.shape[0]):
+            ax.plot(t[t > 0], y[r][t > 0], lw=0.8)
+        if v == "min_gap":
+            ax.axhline(0, color="k", lw=1)
+            ax.set(ylabel=r"min $|r_{ij}|-2a$ [length]", xscale="log")
+            ax.set_yscale("symlog", linthresh=1e-12)
+        elif v == "momentum":
+            ax.set(ylabel=r"$|\sum_i v_i|/(N\sqrt{T/m})$ [1]", xscale="log", yscale="log")
+        else:
+            from ..theory import volume_fraction
+
+            s = spec.system
+            phi = float(volume_fraction(s.n_particles, s.box_length, s.radius))
+            ax.axhline(carnahan_starling_z(phi), color="r", ls="--", label=f"Carnahan-Starling, phi = {phi:.3f}")
+            ax.set(ylabel=r"$Z=PV/(NT)$ [1]", xscale="log")
+            ax.legend(fontsize=7)
+        ax.set_xlabel(r"time $t$ [time]")
+    return ("Stability invariants per replica: the smallest gap between spheres (never below 0 beyond rounding), "
+            "the total momentum against the thermal speed (rounding level), and the compressibility factor from "
+            "the collision virial against Carnahan-Starling (elastic fluid).", png(fig))
+
+
+# ------------------------------------------------------------------ SBM datasets
+def fig_sbm(ds, spec):
+    from .. import sbm as sbm_mod
+    from ..theory import sbm_msd, sbm_tamsd, sbm_velocity_variance
+
+    law = sbm_mod.law_from_spec(spec.sbm)
+    t = ds.time.values[1:]
+    fig, (a, b) = new_figure(1, 2, figsize=(11, 4.2))
+    _errorbar(a, t, ds.temperature.values[:, 1:], label="SBM walkers")
+    a.plot(t, sbm_velocity_variance(t, law.tau0, law.tau_v0, law.D0, alpha=law.alpha), "r-", label="exact theory")
+    a.set(xscale="log", yscale="log", xlabel=r"time $t$ [time]", ylabel=r"$\langle v_x^2\rangle$ [length$^2$/time$^2$]")
+    a.legend(fontsize=7)
+    _errorbar(b, t, ds.msd.values[:, 1:], label=r"$\langle R^2\rangle$ SBM")
+    b.plot(t, sbm_msd(t, law.tau0, law.tau_v0, law.D0, alpha=law.alpha), "r-", lw=1, label="exact theory")
+    if "tamsd" in ds:
+        lags, t_len = ds.lag.values, float(ds.length.values[-1])
+        b.errorbar(lags, ds.tamsd.values[-1], np.nan_to_num(ds.tamsd_sem.values[-1]), fmt="s", ms=3, color="k",
+                   label=rf"$\langle\overline{{\delta^2}}\rangle$, $t$ = {t_len:.3g}")
+        b.plot(lags, sbm_tamsd(lags, t_len, law.tau0, law.tau_v0, law.D0, alpha=law.alpha), "k--", lw=1,
+               label="exact TAMSD")
+    b.set(xscale="log", yscale="log", xlabel=r"$t$, $\Delta$ [time]", ylabel=r"MSD [length$^2$]")
+    b.legend(fontsize=7)
+    return (f"SBM (Eq. 8, alpha = {law.alpha:.3g}, D0 = {law.D0:.3g}, tau0 = {law.tau0:.3g}, tau_v0 = "
+            f"{law.tau_v0:.3g}): velocity variance, MSD and time-averaged MSD against the exact theory; the "
+            "points should lie on the lines within their error bars.", png(fig))
+
+
+# ------------------------------------------------------------------ EDMD against SBM
+def fig_sbm_vs_edmd(edmd, sbm_ds, names):
+    from .. import sbm as sbm_mod
+    from ..theory import sbm_tamsd, tamsd
+
+    law = sbm_mod.law_from_spec(scene(sbm_ds).sbm)
+    fig, ax = new_figure(figsize=(6.8, 4.8))
+    k = finite_times(edmd) + 1
+    _errorbar(ax, edmd.time.values[1:k], edmd.msd.values[:, 1:k], fmt="o", color="tab:blue",
+              label=rf"$\langle R^2\rangle$ EDMD ({names[0]})")
+    _errorbar(ax, sbm_ds.time.values[1:], sbm_ds.msd.values[:, 1:], fmt="x", color="tab:orange",
+              label=rf"$\langle R^2\rangle$ SBM ({names[1]})")
+    for ds, fmt, c, who in ((edmd, "s", "k", "EDMD"), (sbm_ds, "^", "tab:red", "SBM")):
+        if "tamsd" in ds:
+            ax.errorbar(ds.lag.values, ds.tamsd.values[-1], np.nan_to_num(ds.tamsd_sem.values[-1]), fmt=fmt, ms=3,
+                        color=c, label=rf"$\langle\overline{{\delta^2}}\rangle$ {who}, $t$ = {ds.length.values[-1]:.3g}")
+    if "tamsd" in edmd and scene(edmd).restitution.law == "constant" and law.alpha == 0.0:
+        lags, t_len = edmd.lag.values, float(edmd.length.values[-1])
+        ax.plot(lags, tamsd(lags, t_len, law.tau0, law.tau_v0, law.D0), "k--", lw=1, label="gas: S4 + Xi (S1-S3)")
+        ax.plot(lags, sbm_tamsd(lags, t_len, law.tau0, law.tau_v0, law.D0), "r:", lw=1.2, label="SBM exact TAMSD")
+    ax.set(xscale="log", yscale="log", xlabel=r"$t$, $\Delta$ [time]", ylabel=r"MSD [length$^2$]")
+    ax.legend(fontsize=7)
+    return ("EDMD against SBM on the same scene (the SBM's D(t), tau_v(t) from the scene's kinetic theory): the "
+            "ensemble MSDs should coincide; the time-averaged MSDs differ by the gas's ballistic term Xi < 0 "
+            "(dashed against dotted).", png(fig))
+
+
+# ------------------------------------------------------------------ dispatch
+def figures(ds, hom=None) -> list[tuple[str, str]]:
+    """(caption, base64 PNG) pairs of one dataset."""
+    from .io import is_study
+
+    if is_study(ds):
+        from .speed import study_figures
+
+        return study_figures(ds)
+    spec = scene(ds)
+    if spec.model == "sbm":
+        return [fig_sbm(ds, spec)]
+    kp, vp = kinetic(spec), visco(spec)
+    out = [fig_temperature(ds, spec, kp, vp)]
+    has_tamsd = "tamsd" in ds
+    if kp is not None:
+        out.append(fig2_top(ds, spec, kp))
+        if has_tamsd:
+            out += [fig2_bottom(ds, spec, kp), fig_s1(ds, spec, kp, None)]
+    elif vp is not None:
+        out.append(fig3_top(ds, spec, vp))
+    else:
+        out.append(fig_msd_elastic(ds, spec))
+        if has_tamsd:
+            out += [fig3_bottom(ds, spec, vp), fig_s1(ds, spec, None, vp)]
+    if "velocity" in ds:
+        out.append(fig_velocity(ds, spec, kp, vp))
+    if has_tamsd and "tamsd_eb" in ds:
+        out.append(fig_eb(ds))
+    if hom is not None and hom.measured:
+        out.append(fig_hcs(hom))
+    st = fig_stability(ds, spec)
+    if st:
+        out.append(st)
+    return out

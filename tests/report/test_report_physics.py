@@ -1,0 +1,109 @@
+"""Report checks on synthetic datasets built from the paper's formulas: viscoelastic bounds, SBM against
+EDMD on the same scene, the HCS gate, and the generic study / benchmark pages."""
+
+import json
+import math
+
+import pytest
+from report_synthetic import (BENCH, clustered_dataset, haff_dataset, sbm_dataset, study_dataset,
+                              visco_dataset)
+
+from gg_taichi import report
+from gg_taichi.report.compare import check_sbm_vs_edmd, pairs
+
+
+def verdicts(ds):
+    return {c.name: c for c in report.run_checks(ds)}
+
+
+@pytest.fixture(scope="module")
+def visco():
+    return visco_dataset()
+
+
+def test_viscoelastic_theory_lies_between_the_bounds_and_ages_towards_minus_one(visco):
+    v = verdicts(visco)
+    assert v["tamsd-visco-bounds"].verdict == "pass", v["tamsd-visco-bounds"]
+    assert v["tamsd-visco-aging"].verdict == "pass", v["tamsd-visco-aging"]
+    assert v["visco-cooling"].verdict == "pass", v["visco-cooling"]
+    assert "haff-law" not in v  # a scene gets the checks it asks for
+
+
+def test_steeper_than_the_upper_bound_fails_visco_bounds():
+    v = verdicts(visco_dataset(lag_exponent=1.5))
+    assert v["tamsd-visco-bounds"].verdict == "fail", v["tamsd-visco-bounds"]
+
+
+def test_a_pure_one_over_t_has_no_drift_and_fails_visco_aging():
+    v = verdicts(visco_dataset(lag_exponent=1.0))
+    assert v["tamsd-visco-aging"].verdict == "fail", v["tamsd-visco-aging"]
+
+
+def test_haff_exponent_in_a_viscoelastic_scene_fails_visco_cooling(visco):
+    bad = visco.copy()
+    bad["temperature"] = visco.temperature * 0 + (1 + visco.time / 25.0) ** -2.0
+    assert verdicts(bad)["visco-cooling"].verdict == "fail"
+
+
+@pytest.fixture(scope="module")
+def pair():
+    edmd, kp = haff_dataset()
+    return edmd, sbm_dataset()
+
+
+def test_sbm_and_edmd_of_one_scene_are_paired_and_agree_as_theory_says(pair):
+    edmd, sbm = pair
+    assert pairs([edmd, sbm], ["e", "s"]) == [(0, 1)]
+    v = {c.name: c for c in check_sbm_vs_edmd(edmd, sbm)}
+    assert v["sbm-vs-edmd"].verdict == "pass", v["sbm-vs-edmd"]
+    assert v["sbm-vs-edmd-tamsd"].verdict == "pass", v["sbm-vs-edmd-tamsd"]
+    assert v["sbm-vs-edmd-tamsd"].expected < 0.95  # Xi < 0: the gas's TAMSD lies below the SBM's
+
+
+def test_gas_tamsd_without_xi_fails_sbm_vs_edmd_tamsd(pair):
+    edmd, sbm = pair
+    bad = edmd.copy()
+    for v in ("tamsd", "tamsd_replica", "tamsd_sem"):
+        bad[v] = sbm[v]
+    v = {c.name: c for c in check_sbm_vs_edmd(bad, sbm)}
+    assert v["sbm-vs-edmd-tamsd"].verdict == "fail", v["sbm-vs-edmd-tamsd"]
+    assert v["sbm-vs-edmd"].verdict == "pass"
+
+
+def test_sbm_of_another_scene_is_not_paired(pair):
+    edmd, _ = pair
+    assert pairs([edmd, sbm_dataset(eps=0.9)], ["e", "s"]) == []
+
+
+def test_past_an_hcs_breakdown_later_checks_are_not_applicable():
+    v = verdicts(clustered_dataset(t_break=300.0))
+    hcs = v["hcs-homogeneous"]
+    assert hcs.verdict == "not applicable" and 300 <= hcs.measured <= 400, hcs  # first sample past 300
+    for name in ("log-msd", "tamsd-delta-over-t", "tamsd-full-fit", "nonergodic"):
+        assert v[name].verdict == "not applicable" and "HCS breakdown" in v[name].reason, v[name]
+    # Haff's fit only shrinks its window to the homogeneous part
+    assert v["haff-law"].verdict == "pass" and "337]" in v["haff-law"].reason, v["haff-law"]
+
+
+def test_homogeneous_gas_passes_the_hcs_monitor():
+    v = verdicts(clustered_dataset(t_break=math.inf))
+    assert v["hcs-homogeneous"].verdict == "pass", v["hcs-homogeneous"]
+    assert v["log-msd"].verdict != "not applicable"
+
+
+def test_generic_study_and_bench_render_with_the_default_marked(tmp_path):
+    from gg_taichi.report.speed import default_mask
+
+    for how in ("attr", "variable"):
+        ds = study_dataset(default=how)
+        mask = default_mask(ds)
+        assert mask.sum() == 1 and mask[1, 1], how
+    st = tmp_path / "study.nc"
+    study_dataset().to_netcdf(st)
+    bench = tmp_path / "bench.json"
+    bench.write_text(json.dumps(BENCH))
+    out, verdict = report.write_report([st], tmp_path / "speed.html", tmp_path / "speed.json", bench=bench)
+    page = out.read_text()
+    assert "Speed against error" in page and "Performance" in page and "ensemble64-2threads" in page
+    assert page.count("data:image/png;base64,") == 4  # study + 3 bench figures
+    assert json.loads((tmp_path / "speed.json").read_text())["bench"] == [str(bench)]

@@ -1,0 +1,73 @@
+"""Stability checks of hard cases on synthetic datasets: each broken invariant fails its own check."""
+
+import numpy as np
+import pytest
+from report_synthetic import elastic_dataset, haff_dataset
+
+from gg_taichi.report import run_checks
+
+
+def verdicts(ds):
+    return {c.name: c for c in run_checks(ds)}
+
+
+@pytest.fixture(scope="module")
+def good():
+    return verdicts(elastic_dataset())
+
+
+@pytest.mark.parametrize("name", ["run-completed", "no-overlap", "momentum-conserved", "energy-conserved",
+                                  "pressure-carnahan-starling"])
+def test_correct_elastic_dataset_passes(good, name):
+    assert good[name].verdict == "pass", good[name]
+
+
+@pytest.mark.parametrize("change, name", [
+    (dict(min_gap=-1e-9), "no-overlap"),
+    (dict(momentum_rel=1e-6), "momentum-conserved"),
+    (dict(T_drift=1e-6), "energy-conserved"),
+    (dict(Z_factor=1.05), "pressure-carnahan-starling"),
+])
+def test_broken_invariant_fails_its_check(change, name):
+    v = verdicts(elastic_dataset(**change))
+    assert v[name].verdict == "fail", v[name]
+    others = {n: c.verdict for n, c in v.items() if n != name and c.verdict == "fail"}
+    assert not others, others
+
+
+def test_overlap_tolerance_is_a_few_ulp_of_the_box():
+    L = float(elastic_dataset().attrs["spec"].split("box_length: ")[1].split()[0].rstrip("}"))
+    assert verdicts(elastic_dataset(min_gap=-2 * np.spacing(L)))["no-overlap"].verdict == "pass"
+    assert verdicts(elastic_dataset(min_gap=-1e3 * np.spacing(L)))["no-overlap"].verdict == "fail"
+    # an f32 run rounds positions 2^29 times more coarsely
+    assert verdicts(elastic_dataset(min_gap=-1e3 * np.spacing(L), precision="f32"))["no-overlap"].verdict == "pass"
+
+
+def test_pressure_not_applicable_past_freezing_and_tolerance_grows_towards_it():
+    v = verdicts(elastic_dataset(phi=0.52))
+    assert v["pressure-carnahan-starling"].verdict == "not applicable"
+    assert "freezing" in v["pressure-carnahan-starling"].reason
+    # 1.5 % off: outside the CS accuracy at phi = 0.1, inside it at phi = 0.49
+    assert verdicts(elastic_dataset(phi=0.1, Z_factor=1.015))["pressure-carnahan-starling"].verdict == "fail"
+    assert verdicts(elastic_dataset(phi=0.49, Z_factor=1.015))["pressure-carnahan-starling"].verdict == "pass"
+
+
+def test_incomplete_run_is_reported_not_silent():
+    v = verdicts(elastic_dataset(complete=False, reason="replica 0: 1e9 events per particle per unit time "
+                                                         "(inelastic collapse); regularise"))
+    c = v["collapse-detected"]
+    assert c.verdict == "fail" and "collapse" in c.reason and "stopped early" in c.reason
+    assert "run-completed" not in v
+    # the invariants are judged on the samples before the stop
+    assert v["energy-conserved"].verdict == "pass" and v["no-overlap"].verdict == "pass"
+    v = verdicts(elastic_dataset(complete=False, reason=""))
+    assert v["run-completed"].verdict == "fail" and "no reason recorded" in v["run-completed"].reason
+
+
+def test_haff_local_tau0_passes_on_haff_and_fails_on_another_exponent():
+    ds, kp = haff_dataset(tamsd=False)
+    assert verdicts(ds)["haff-local-tau0"].verdict == "pass"
+    ds, kp = haff_dataset(tamsd=False, T_exponent=-1.5)
+    assert verdicts(ds)["haff-local-tau0"].verdict == "fail"
+    ds, kp = haff_dataset(tamsd=False, t_end=100.0)  # T falls only to 0.3 T0: not deep cooling
+    assert verdicts(ds)["haff-local-tau0"].verdict == "not applicable"
