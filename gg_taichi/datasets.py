@@ -11,7 +11,8 @@ coords  replica, time (log grid with 0), particle, spatial (x, y, z),
 data    temperature(replica, time), msd(replica, time), n_collisions, n_events;
         position/velocity(replica, time, particle, spatial) with trajectories;
         uniform_position(replica, t_uniform, particle, spatial) with
-        trajectories and a uniform grid; tamsd(length, lag), tamsd_sem, tamsd_eb.
+        trajectories and a uniform grid; tamsd(length, lag), tamsd_sem, tamsd_eb;
+        min_gap, momentum, compressibility(replica, time) with output.invariants.
 attrs   CF-1.10 globals, the spec (YAML) and its hash, versions, git commit,
         arch, precision, seed, wall time, collisions/s, host, complete.
 """
@@ -42,6 +43,11 @@ VARIABLES = {
     "velocity": (("replica", "time", "particle", "spatial"), "f8", "length/time", "velocity"),
     "uniform_position": (("replica", "t_uniform", "particle", "spatial"), "f8", "length",
                          "unwrapped position on the uniform grid"),
+    "min_gap": (("replica", "time"), "f8", "length",
+                "min over pairs of |r_ij| - 2a (negative: overlap; NaN for N = 1)"),
+    "momentum": (("replica", "time"), "f8", "length/time", "|sum_i v_i| / N, the mean velocity's magnitude"),
+    "compressibility": (("replica", "time"), "f8", "1",
+                        "Z = PV/(N T) from the collision virial over the interval ending at this time"),
     "tamsd": (("length", "lag"), "f8", "length2",
               "time-averaged MSD <delta^2(lag)> over trajectories of this length (paper Eq. 3)"),
     "tamsd_sem": (("length", "lag"), "f8", "length2", "standard error of tamsd"),
@@ -93,6 +99,8 @@ class DatasetWriter:
         v.units = "1"
         self.has_uniform = t_uniform is not None
         names = ["temperature", "msd", "n_collisions", "n_events"]
+        if spec.model == "edmd" and getattr(spec.output, "invariants", False):
+            names += ["min_gap", "momentum", "compressibility"]
         if trajectories:
             names += ["position", "velocity"]
         if self.has_uniform:
@@ -144,7 +152,8 @@ class DatasetWriter:
     def write_task(self, res) -> None:
         """Write one task's replica block (a :class:`gg_taichi.runner.TaskResult`)."""
         sl = slice(res.start, res.start + res.count)
-        for name in ("temperature", "msd", "n_collisions", "n_events", "position", "velocity"):
+        for name in ("temperature", "msd", "n_collisions", "n_events", "position", "velocity",
+                     "min_gap", "momentum", "compressibility"):
             value = getattr(res, name)
             if value is not None and name in self.nc.variables:
                 self.nc.variables[name][sl] = value

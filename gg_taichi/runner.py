@@ -23,6 +23,8 @@ class TaskResult:
 
     temperature, msd: (count, n_time) -- T = m<v^2>/3 and <|r(t) - r(0)|^2>;
     n_collisions, n_events: (count, n_time) int64;
+    min_gap, momentum, compressibility: (count, n_time) with ``output.invariants``
+    (see :func:`invariants`), else None;
     position, velocity: (count, n_time, N, 3) or None (trajectories off);
     uniform_position: (count, n_uniform, N, 3) or None (no uniform grid).
     """
@@ -40,22 +42,57 @@ class TaskResult:
     arch: str
     precision: str
     taichi_version: str
+    min_gap: np.ndarray | None = None
+    momentum: np.ndarray | None = None
+    compressibility: np.ndarray | None = None
     incomplete: str | None = None  # why the run stopped early, if it did
     n_done: int = 0  # log-grid samples taken
     extra: dict = field(default_factory=dict)
 
 
 def engine_for(spec, replicas: int):
-    """An EDMD engine for the spec's scene (backend must be initialised)."""
-    from .engine import EDMD, Box, restitution_law
+    """An EDMD engine for the spec's scene (backend must be initialised).
+
+    Only what the spec asks is compiled in: the TC model and the v* rule with
+    ``restitution.tc`` / ``v_star``, the collision virial with ``output.invariants``.
+    """
+    from .engine import EDMD, Box, Regularization, restitution_law
 
     sysm, rest = spec.system, spec.restitution
     box = Box(sysm.n_particles, sysm.box_length, sysm.radius, sysm.mass)
     law = restitution_law(rest.law, value=rest.value, c1=rest.c1, c2=rest.c2)
-    kw = {}
-    if spec.engine is not None and spec.engine.cell_factor is not None:
-        kw["cell_factor"] = spec.engine.cell_factor
+    kw = dict(regularization=Regularization(tc=rest.tc, v_star=rest.v_star),
+              track_virial=_invariants(spec))
+    if spec.engine is not None:
+        if spec.engine.cell_factor is not None:
+            kw["cell_factor"] = spec.engine.cell_factor
+        kw["max_event_rate"] = spec.engine.max_events_per_particle_per_time
     return EDMD(box, law, replicas=replicas, **kw)
+
+
+def _invariants(spec) -> bool:
+    return bool(getattr(spec.output, "invariants", False))
+
+
+def invariants(position, velocity, box_length: float, radius: float):
+    """Per replica: (min gap [length], |mean velocity| [length/time]) of one sample.
+
+    position, velocity: (R, N, 3), positions in any image.  min gap =
+    min_{i<j} |r_i - r_j| (minimum image) - 2a, negative for an overlap, NaN when
+    N = 1; found with a periodic k-d tree (O(N log N)), in float64.
+    """
+    from scipy.spatial import cKDTree
+
+    R, N, _ = position.shape
+    gap = np.full(R, np.nan)
+    if N > 1:
+        L = float(box_length)
+        for r in range(R):
+            x = np.mod(position[r], L)
+            x[x >= L] -= L  # np.mod can round up to L
+            d, _ = cKDTree(x, boxsize=L).query(x, k=2)
+            gap[r] = d[:, 1].min() - 2.0 * radius
+    return gap, np.linalg.norm(velocity.mean(axis=1), axis=-1)
 
 
 def ensure_backend(spec, arch: str | None = None):
@@ -82,6 +119,7 @@ class _Recorder:
 
     def __init__(self, spec, start: int, count: int, n: int, mass: float, uniform_sink=None):
         self.start, self.count, self.mass, self.sink = start, count, mass, uniform_sink
+        self.n = n
         self.t_log = specs_mod.log_times(spec)
         self.t_uni = specs_mod.uniform_times(spec)
         self.grid = np.union1d(self.t_log, self.t_uni) if self.t_uni is not None else self.t_log
@@ -104,9 +142,17 @@ class _Recorder:
             self.upos = np.full((count, rows, n, 3), np.nan)
         self.x0 = None
         self.n_done = 0
+        self.box = None
+        if spec.model == "edmd" and _invariants(spec):
+            self.box = (spec.system.box_length, spec.system.radius)
+            self.min_gap = np.full((count, nt), np.nan)
+            self.momentum = np.full((count, nt), np.nan)
+            self.compressibility = np.full((count, nt), np.nan)
+            self._last = None  # (t, T, virial) at the previous log sample
 
-    def record(self, k: int, position, velocity, n_collisions, n_events) -> None:
-        """Sample k of ``grid``: positions unwrapped (R, N, 3), velocities, counts (R,)."""
+    def record(self, k: int, position, velocity, n_collisions, n_events, virial=None) -> None:
+        """Sample k of ``grid``: positions unwrapped (R, N, 3), velocities, counts (R,);
+        ``virial`` (R,): the engine's collision virial sum, with invariants."""
         if self.x0 is None:
             self.x0 = position.copy()
         if self.in_log[k]:
@@ -115,6 +161,8 @@ class _Recorder:
             self.msd[:, j] = ((position - self.x0) ** 2).sum(-1).mean(-1)
             self.n_coll[:, j] = n_collisions
             self.n_ev[:, j] = n_events
+            if self.box is not None:
+                self._record_invariants(j, position, velocity, virial)
             if self.pos is not None:
                 self.pos[:, j] = position
                 self.vel[:, j] = velocity
@@ -129,11 +177,23 @@ class _Recorder:
                 if b == self.upos.shape[1] - 1 or ku == self.t_uni.size - 1:
                     self.sink(self.start, ku - b, self.upos[:, :b + 1])
 
+    def _record_invariants(self, j, position, velocity, virial):
+        """Min gap, momentum, and Z = PV/(N T) = 1 + W / (3 N T dt) from the collision
+        virial W = sum m r_ij . dv_i over (t_prev, t], T the interval's mean."""
+        t, T = self.t_log[j], self.temperature[:, j]
+        self.min_gap[:, j], self.momentum[:, j] = invariants(position, velocity, *self.box)
+        if self._last is not None and t > self._last[0]:
+            t0, T0, W0 = self._last
+            self.compressibility[:, j] = 1.0 + (virial - W0) / (3.0 * self.n * 0.5 * (T + T0) * (t - t0))
+        self._last = (t, T, np.asarray(virial, dtype=np.float64))
+
     def result(self, wall_s, info, incomplete=None, extra=None) -> TaskResult:
         upos = None if self.sink is not None else self.upos  # streamed out already
+        inv = ((self.min_gap, self.momentum, self.compressibility) if self.box is not None
+               else (None, None, None))
         return TaskResult(self.start, self.count, self.temperature, self.msd, self.n_coll, self.n_ev,
                           self.pos, self.vel, upos, wall_s, info.arch, info.precision,
-                          info.taichi_version, incomplete=incomplete, n_done=self.n_done,
+                          info.taichi_version, *inv, incomplete=incomplete, n_done=self.n_done,
                           extra=extra or {})
 
 
@@ -163,12 +223,13 @@ def run_task(spec_yaml: str, start: int, count: int, arch: str | None = None,
     w0 = time.perf_counter()
     try:
         for k, s in enumerate(eng.sample(rec.grid)):
-            rec.record(k, s.position, s.velocity, s.n_collisions, s.n_events)
+            rec.record(k, s.position, s.velocity, s.n_collisions, s.n_events, s.virial)
             if progress is not None:
                 progress(s.time, int(s.n_collisions.sum()))
     except CollapseError as exc:
         incomplete = str(exc)
-    return rec.result(time.perf_counter() - w0, info, incomplete, {"event_loop_s": eng.stats.wall_s})
+    return rec.result(time.perf_counter() - w0, info, incomplete,
+                      {"event_loop_s": eng.stats.wall_s, "drift_removals": eng.stats.drift_removals})
 
 
 def tasks_for(spec, distributed: bool) -> list[tuple[int, int]]:

@@ -29,7 +29,7 @@ from .. import backend
 from ..backend import ti
 from . import cells, prediction, rng, scheduling
 from .cells import CellGrid
-from .restitution import ConstantRestitution, restitution
+from .restitution import ConstantRestitution, Regularization, below_v_star, restitution
 from .state import State
 
 #: cell edge in sphere diameters; chosen by ``make bench`` (docs/performance.md)
@@ -41,6 +41,15 @@ STREAM_VELOCITY = 2
 
 class CollapseError(RuntimeError):
     """The event rate diverged (inelastic collapse) or simulated time stalled."""
+
+
+#: the remedy every collapse message names
+COLLAPSE_REMEDY = ("regularise the collisions with restitution.tc (TC model) or restitution.v_star "
+                   "(elastic below an impact speed), or lower the volume fraction")
+
+#: drift of the mean velocity, relative to the thermal speed, that is removed at a sample;
+#: 1e4 ulp: far above one collision's round-off, far below anything physical
+MOMENTUM_TOLERANCE = {"f64": 1e4 * 2.0**-52, "f32": 1e4 * 2.0**-23}
 
 
 class PlacementError(ValueError):
@@ -103,6 +112,7 @@ class RunStats:
 
     wall_s: float = 0.0
     calls: int = 0
+    drift_removals: int = 0  # replicas whose round-off momentum drift was removed
 
 
 @ti.func
@@ -139,6 +149,14 @@ class EDMD:
       :meth:`set_state` (time, pair, post-collision velocities) -- a test aid,
       compiled in only when K > 0.
     track_virial: accumulate the collision virial for the pressure.
+    regularization: :class:`Regularization` (TC model, v*), off by default.
+    max_event_rate: stop with :class:`CollapseError` when a replica carries out
+      more events (collisions + crossings) per particle per unit time than this.
+    momentum_tolerance: at each :meth:`sample`, a replica whose mean velocity
+      has drifted from its start by more than this times its thermal speed
+      (round-off of many collisions, which dominates once the gas has cooled by
+      ~1e-30) gets the drift removed -- a Galilean shift, invisible to the
+      relative motion; None: never.  Default: 1e4 ulp of the precision.
 
     One instance per configuration: Taichi compiles kernels per instance.
     Call :func:`gg_taichi.backend.init` first to choose arch/precision
@@ -146,7 +164,9 @@ class EDMD:
     """
 
     def __init__(self, box: Box, law=None, replicas: int = 1, cell_factor: float = DEFAULT_CELL_FACTOR,
-                 record_events: int = 0, track_virial: bool = False):
+                 record_events: int = 0, track_virial: bool = False,
+                 regularization: Regularization | None = None, max_event_rate: float | None = None,
+                 momentum_tolerance: float | None | str = "auto"):
         self.info = backend.ensure()
         self.box = box
         self.law = law if law is not None else ConstantRestitution(1.0)
@@ -157,9 +177,16 @@ class EDMD:
         self.fp = self.info.fp
         self.tiny = self.grid.tiny
         self.track_virial = bool(track_virial)
+        self.reg = regularization if regularization is not None else Regularization()
+        self._tc_model = self.reg.tc is not None  # compile-time flags (ti.static)
+        self._v_star_rule = self.reg.v_star is not None
+        self.max_event_rate = max_event_rate
+        self.momentum_tolerance = (MOMENTUM_TOLERANCE[self.info.precision] if momentum_tolerance == "auto"
+                                   else momentum_tolerance)
         N, M = box.n_particles, self.grid.cells_per_side
-        self.st = State(self.R, N, M, self.fp, self.tiny)
-        self.st.law_p.from_numpy(self.law.params().astype(np.float64 if self.fp == ti.f64 else np.float32))
+        self.st = State(self.R, N, M, self.fp, self.tiny, tc_model=self.reg.tc is not None)
+        params = np.concatenate([self.law.params(), [self.reg.v_star or 0.0, self.reg.tc or 0.0]])
+        self.st.law_p.from_numpy(params.astype(np.float64 if self.fp == ti.f64 else np.float32))
         self.K = int(record_events)
         vec = ti.types.vector(3, self.fp)
         kk = max(self.K, 1)
@@ -291,6 +318,14 @@ class EDMD:
         vn = (self.st.vel[r, i] - self.st.vel[r, j]).dot(n)
         if vn < 0.0:
             eps = restitution(ti.static(self.law.kind), self.st.law_p, -vn)
+            if below_v_star(ti.static(self._v_star_rule), self.st.law_p, -vn):
+                eps = 1.0
+            if ti.static(self._tc_model):  # TC model: elastic within tc of a collision
+                tc = self.st.law_p[5]
+                if t - self.st.t_last[r, i] < tc or t - self.st.t_last[r, j] < tc:
+                    eps = 1.0
+                self.st.t_last[r, i] = t
+                self.st.t_last[r, j] = t
             dv = (-0.5 * (1.0 + eps) * vn) * n
             self.st.vel[r, i] += dv
             self.st.vel[r, j] -= dv
@@ -398,6 +433,8 @@ class EDMD:
                 self.st.ev_t[r, i] = prediction.INF
             for i in range(self._N):
                 self.st.ev_j[r, i] = -1
+                if ti.static(self._tc_model):
+                    self.st.t_last[r, i] = -prediction.INF
             for i in range(self._N):
                 self._predict(r, i, -1)
             scheduling.heap_build(self.st, r, ti.static(self._N))
@@ -504,6 +541,27 @@ class EDMD:
         return failed
 
     @ti.kernel
+    def _remove_drift(self, t: float, which: ti.types.ndarray()):
+        """Replicas with which[r] = 1: every particle moved to t, the mean velocity's
+        drift from ``v_drift`` subtracted (f64, serial sum) and all events re-predicted."""
+        for slot in range(self.R * ti.static(self._pad)):  # see self._pad
+            if slot % ti.static(self._pad) != 0:
+                continue
+            r = slot // ti.static(self._pad)
+            if which[r] == 0:
+                continue
+            mean = ti.Vector([0.0, 0.0, 0.0], dt=ti.f64)
+            for i in range(self._N):
+                mean += ti.cast(self.st.vel[r, i], ti.f64)
+            drift = mean / self._N - self.st.v_drift[r]
+            self.st.t_now[r] = t
+            for i in range(self._N):
+                self._move_to(r, i, t)
+                self.st.vel[r, i] = ti.cast(ti.cast(self.st.vel[r, i], ti.f64) - drift, self.fp)
+            for i in range(self._N):
+                self._predict(r, i, -1)
+
+    @ti.kernel
     def _snapshot(self, t: float):
         L = ti.static(self._L)
         for r, i in ti.ndrange(self.R, self._N):
@@ -535,6 +593,8 @@ class EDMD:
             raise PlacementError(
                 f"random placement jammed at volume fraction {self.box.volume_fraction:.3f}; "
                 "use initial.placement: lattice")
+        # the momentum the start means to have: zero (round-off of the start is drift too)
+        self.st.v_drift.from_numpy(np.zeros((self.R, 3)))
         self._rebuild()
         self._initialised = True
 
@@ -543,6 +603,7 @@ class EDMD:
         position = np.ascontiguousarray(np.broadcast_to(position, (self.R, self._N, 3)), dtype=np.float64)
         velocity = np.ascontiguousarray(np.broadcast_to(velocity, (self.R, self._N, 3)), dtype=np.float64)
         self._load(position, velocity, float(t))
+        self.st.v_drift.from_numpy(velocity.mean(axis=1))  # the momentum the caller set
         self._rebuild()
         self._initialised = True
 
@@ -551,27 +612,43 @@ class EDMD:
 
         Runs the event loop in chunks of events; raises :class:`CollapseError`
         if a whole chunk passes without simulated time moving (events piling
-        up at one instant).
+        up at one instant) or, with ``max_event_rate``, if a chunk's events per
+        particle per unit time exceed it.
         """
         if not self._initialised:
             raise RuntimeError("call initialize() or set_state() before advance()")
         chunk = int(chunk_events or max(100_000, 200 * self._N))
         t_start = time.perf_counter()
-        before = None
-        while True:
-            unfinished = self._advance(float(t_stop), chunk)
-            self.stats.calls += 1
-            if unfinished == 0:
-                break
-            done = self.done.to_numpy()
-            after = self.st.t_now.to_numpy()
-            stalled = (done == 0) & (after <= before) if before is not None else done < 0
-            before = after
-            if stalled.any():
-                raise CollapseError(
-                    f"simulated time stalled at t = {after[stalled][0]:.6g} while events ran "
-                    "(inelastic collapse); regularise the restitution law")
-        self.stats.wall_s += time.perf_counter() - t_start
+        before = self.st.t_now.to_numpy()
+        events = self.st.n_coll.to_numpy() + self.st.n_cross.to_numpy()
+        try:
+            while True:
+                unfinished = self._advance(float(t_stop), chunk)
+                self.stats.calls += 1
+                if unfinished == 0:
+                    break
+                done = self.done.to_numpy()
+                after = self.st.t_now.to_numpy()
+                now = self.st.n_coll.to_numpy() + self.st.n_cross.to_numpy()
+                busy = done == 0
+                if self.max_event_rate is not None:
+                    dt = after - before
+                    rate = np.where(dt > 0, (now - events) / (self._N * np.where(dt > 0, dt, 1.0)), np.inf)
+                    fast = busy & (rate > self.max_event_rate)
+                    if fast.any():
+                        k = int(np.argmax(fast))
+                        raise CollapseError(
+                            f"{rate[k]:.3g} events per particle per unit time at t = {after[k]:.6g} exceed "
+                            f"engine.max_events_per_particle_per_time = {self.max_event_rate:g} "
+                            f"(inelastic collapse); {COLLAPSE_REMEDY}")
+                stalled = busy & (after <= before)
+                if stalled.any():
+                    raise CollapseError(
+                        f"simulated time stalled at t = {after[stalled][0]:.6g} while events ran "
+                        f"(inelastic collapse); {COLLAPSE_REMEDY}")
+                before, events = after, now
+        finally:
+            self.stats.wall_s += time.perf_counter() - t_start
 
     def snapshot(self, t: float) -> Sample:
         """The state at time t (all events <= t must have been processed)."""
@@ -600,7 +677,30 @@ class EDMD:
             raise ValueError(f"sampling time {times[0]} is before the current time {t_now}")
         for t in times:
             self.advance(t)
-            yield self.snapshot(t)
+            s = self.snapshot(t)
+            if self.momentum_tolerance is not None and self._N > 1 and self._drifted(s):
+                s = self.snapshot(t)
+            yield s
+
+    def _drifted(self, s: Sample) -> bool:
+        """Remove the round-off drift of the mean velocity where it exceeds the tolerance.
+
+        Why: each collision conserves momentum only to round-off of the speeds of
+        its time, so the early, fast collisions leave a mean velocity ~1e-17 that
+        a gas cooled by 1e-34 no longer dwarfs; it then carries every particle
+        across cells together.  Per-particle time stamps keep times well
+        conditioned, so this drift is the one thing to undo.
+        """
+        v = s.velocity
+        mean = v.mean(axis=1)
+        drift = mean - self.st.v_drift.to_numpy()
+        v_th = np.sqrt(((v - mean[:, None, :]) ** 2).sum(-1).mean(-1))
+        which = (np.linalg.norm(drift, axis=-1) > self.momentum_tolerance * v_th).astype(np.int32)
+        if not which.any():
+            return False
+        self._remove_drift(float(s.time), which)
+        self.stats.drift_removals += int(which.sum())
+        return True
 
     def event_log(self):
         """Recorded collisions per replica: list of dicts with t, i, j, v_i, v_j."""

@@ -74,6 +74,32 @@ class ViscoelasticRestitution:
         return np.clip(1.0 - self.c1 * x + self.c2 * x * x, 0.0, 1.0)
 
 
+@dataclass(frozen=True)
+class Regularization:
+    """Optional cures for inelastic collapse (issue 7), off unless a spec asks.
+
+    tc: the TC model of Luding & McNamara (Granular Matter 1, 1998): a collision
+      is elastic when either partner collided less than ``tc`` ago, so the
+      collision rate of a particle cannot exceed ~1/tc [time].
+    v_star: eps = 1 for a normal impact speed below ``v_star`` [length/time]: the
+      restitution tends to 1 at low impact speed, as real materials do.
+    Each is compiled into the collision only when set (``ti.static``).
+    """
+
+    tc: float | None = None
+    v_star: float | None = None
+
+    def __post_init__(self):
+        for k in ("tc", "v_star"):
+            v = getattr(self, k)
+            if v is not None and not v > 0:
+                raise ValueError(f"restitution.{k}: {v} must be > 0, or omit it")
+
+    @property
+    def active(self) -> bool:
+        return self.tc is not None or self.v_star is not None
+
+
 def restitution_law(law: str, **kw):
     """Build a law from its spec name: ``constant`` (value) or ``viscoelastic`` (c1, c2)."""
     if law == "constant":
@@ -91,3 +117,13 @@ def restitution(kind: ti.template(), p: ti.template(), v_n):
         x = ti.min(ti.pow(v_n, 0.2), p[2])
         eps = ti.min(ti.max(1.0 - p[0] * x + p[1] * x * x, 0.0), 1.0)
     return eps
+
+
+@ti.func
+def below_v_star(rule: ti.template(), p: ti.template(), v_n):
+    """1 when the v* rule (compiled in if ``rule``) makes this impact elastic (p[4] = v_star)."""
+    elastic = 0
+    if ti.static(rule):
+        if v_n < p[4]:
+            elastic = 1
+    return elastic

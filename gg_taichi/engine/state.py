@@ -22,6 +22,7 @@ col_t      (R, N)            fp       time of the earliest predicted collision (
 ev_j       (R, N)            i32      candidate partner (-1: none)
 ev_cnt     (R, N)            i32      partner's ``count`` when predicted (stale if changed)
 ev_k       (R, N) vec3       i32      partner image offset; tiny boxes (M < 3) only
+t_last     (R, N)            fp       time of the particle's last collision; TC model only
 heap       (R, N)            i32      binary min-heap of particles keyed by (ev_t, index)
 heap_t     (R, N)            fp       the key of each heap node (its particle's ev_t)
 hpos       (R, N)            i32      position of each particle in ``heap``
@@ -29,12 +30,14 @@ t_now      (R,)              fp       time of the last processed event of the re
 n_coll     (R,)              i64      collisions processed
 n_cross    (R,)              i64      cell crossings processed
 n_stale    (R,)              i64      stale predictions popped and renewed
+v_drift    (R,) vec3         f64      mean velocity the replica started with (momentum / N m)
 virial     (R,)              f64      sum over collisions of r_ij . dp_ij (pressure)
-law_p      (4,)              fp       restitution parameters (see ``restitution``)
+law_p      (6,)              fp       restitution parameters: law's 4, then v_star, tc
 =========  ================  =======  ===================================================
 
 Memory: 128 bytes per particle in f64 plus 4 bytes per cell (plus 12 bytes per
-particle for tiny boxes); ``bytes_per_particle`` reports the exact figure.
+particle for tiny boxes, 8 with the TC model); ``bytes_per_particle`` reports
+the exact figure.
 """
 
 
@@ -45,7 +48,7 @@ from ..backend import ti
 class State:
     """Allocates the fields listed in the module docstring."""
 
-    def __init__(self, replicas: int, n: int, cells_per_side: int, fp, tiny: bool):
+    def __init__(self, replicas: int, n: int, cells_per_side: int, fp, tiny: bool, tc_model: bool = False):
         R, N, M = replicas, n, cells_per_side
         self.R, self.N, self.M = R, N, M
         vec = ti.types.vector(3, fp)
@@ -65,6 +68,7 @@ class State:
         self.ev_j = ti.field(ti.i32, shape=(R, N))
         self.ev_cnt = ti.field(ti.i32, shape=(R, N))
         self.ev_k = ti.field(ivec, shape=(R, N) if tiny else (1, 1))
+        self.t_last = ti.field(fp, shape=(R, N) if tc_model else (1, 1))
         self.heap = ti.field(ti.i32, shape=(R, N))
         self.heap_t = ti.field(fp, shape=(R, N))
         self.hpos = ti.field(ti.i32, shape=(R, N))
@@ -72,8 +76,9 @@ class State:
         self.n_coll = ti.field(ti.i64, shape=R)
         self.n_cross = ti.field(ti.i64, shape=R)
         self.n_stale = ti.field(ti.i64, shape=R)
+        self.v_drift = ti.field(ti.types.vector(3, ti.f64), shape=R)
         self.virial = ti.field(ti.f64 if fp == ti.f64 else ti.f32, shape=R)
-        self.law_p = ti.field(fp, shape=4)
+        self.law_p = ti.field(fp, shape=6)
         fpb = 8 if fp == ti.f64 else 4
-        self.bytes_per_particle = (10 * fpb + 9 * 4 + 12 + (12 if tiny else 0)
+        self.bytes_per_particle = (10 * fpb + 9 * 4 + 12 + (12 if tiny else 0) + (fpb if tc_model else 0)
                                    + 4 * M**3 / N)

@@ -1,0 +1,15 @@
+# Hard case: collapse-eps0.2 regularised by the TC model (Luding & McNamara):
+# a collision is elastic when either partner collided less than tc = 1e-5 ago.
+# Expected outcome (measured): the run completes to t = 1e4 (~200 collisions per
+# particle), no overlap, zero momentum.
+name: collapse-eps0.2-tc
+model: edmd
+system: {n_particles: 1000, box_length: 24.08, radius: 1.0, mass: 1.0}
+restitution: {law: constant, value: 0.2, tc: 1.0e-5}
+initial: {temperature: 1.0, placement: random}
+sampling: {t_end: 1.0e4, log_samples: 60, t_min: 0.01}
+output: {invariants: true}
+engine: {max_events_per_particle_per_time: 1.0e4}
+replicas: 2
+seed: 1
+backend: {arch: cpu, precision: f64}
