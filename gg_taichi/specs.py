@@ -1077,6 +1077,12 @@ class Spec(_Block):
                     " tau_v0, dt)",
                     "sbm",
                 )
+            if self.output.invariants:
+                raise _fail(
+                    "the invariants (minimum gap, momentum, compressibility) are recorded for"
+                    " model: edmd only; remove it or set it to false",
+                    "output.invariants",
+                )
             if self.sbm.dt > self.sampling.t_end:
                 raise _fail(
                     f"{_g(self.sbm.dt)} is longer than the run (sampling.t_end ="

@@ -274,6 +274,7 @@ def test_output_invariants():
     assert parse_spec(spec.to_yaml()) == spec
     assert spec_hash(spec) != spec_hash(parse_spec(EDMD))
     assert parse_spec(edit(SBM, "output", {"invariants": False})).output.invariants is False
+    expect_error(edit(SBM, "output", {"invariants": True}), "output.invariants", "model: edmd only")
     for bad in ("yes", 1, 0, None, [True]):
         expect_error(edit(EDMD, "output.invariants", bad), "output.invariants", "expected true or false")
     expect_error(edit(EDMD, "output.invariant", True), "output.invariant", "did you mean 'invariants'?")
@@ -1161,8 +1162,9 @@ def common(draw, spec):
         spec["description"] = draw(st.text(max_size=30))
     spec["sampling"] = draw(samplings())
     if draw(st.booleans()):
+        invariants = st.booleans() if spec.get("model") != "sbm" else st.just(False)
         spec["output"] = draw(st.fixed_dictionaries({}, optional={"trajectories": st.booleans(),
-                                                               "invariants": st.booleans()}))
+                                                               "invariants": invariants}))
     if draw(st.booleans()):
         spec["replicas"] = draw(st.integers(1, 64))
     spec["seed"] = draw(st.integers(0, 2**63 - 1))
