@@ -49,6 +49,9 @@ def _parser():
     rp.add_argument("-o", "--out", required=True, help="HTML file (reports/index.html is updated beside it)")
     rp.add_argument("--json", help="also write the checks as JSON")
     rp.add_argument("--strict", action="store_true", help="exit 4 if any check fails")
+    rp.add_argument("--bench", metavar="BENCH_JSON",
+                    help="add the performance page from a `make bench` JSON (bench-results/bench.json); "
+                         "a .json among the DATASETs does the same")
     st = sub.add_parser("study", help="a speed-against-error study into a netCDF dataset",
                         description="Run the study that SPEC's top-level key `study:` names "
                                     "(sbm-speed-error, edmd-ensemble-error, edmd-precision, tamsd-grid; "
@@ -67,7 +70,7 @@ def _report(args) -> int:
     from . import report
 
     try:
-        out, verdict = report.write_report(args.datasets, args.out, args.json)
+        out, verdict = report.write_report(args.datasets, args.out, args.json, bench=args.bench)
     except report.ReportError as exc:
         return _fail(str(exc))
     except OSError as exc:

@@ -161,8 +161,10 @@ def check_log_msd(ds, spec, kp, hom) -> Check:
     if R2.shape[0] < 2:
         sem = np.abs(mean) * 1e-3  # one replica: equal relative weights for both fits
     w = t >= t_min
-    log_fit = fit_log_law(t[w], mean[w], np.maximum(sem[w], 1e-300))
-    pow_fit = fit_power_law(t[w], mean[w], np.maximum(sem[w], 1e-300))
+    # identical replicas (sem 0) would give infinite weights: floor the errors at 1e-9 relative
+    sem_w = np.maximum(np.nan_to_num(sem[w]), 1e-9 * np.abs(mean[w]))
+    log_fit = fit_log_law(t[w], mean[w], sem_w)
+    pow_fit = fit_power_law(t[w], mean[w], sem_w)
     log_better = log_fit.chi2_red < pow_fit.chi2_red
     tol = hypot3(s.error("slope"), 0.10 * cands[best])
     ok = abs(s["slope"] - cands[best]) <= tol and log_better

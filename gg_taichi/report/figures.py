@@ -138,7 +138,8 @@ def fig3_top(ds, spec, vp):
     k = finite_times(ds) + 1
     t = _msd_axes(ax, ds, k)
     tl = t[t > 3 * vp.tau0]
-    ax.plot(t, theory.viscoelastic_msd(t, vp.tau0, vp.tau_v0, vp.D0), "b-", lw=1,
+    tv = t[t >= vp.tau0]  # the t^(1/6) clock is the long-time form: drawn for t >= tau0
+    ax.plot(tv, theory.viscoelastic_msd(tv, vp.tau0, vp.tau_v0, vp.D0), "b-", lw=1,
             label=r"$6D_0[\tau-\tau_v(1-e^{-\tau/\tau_v})]$, $\tau=6\tau_0^{5/6}t^{1/6}$")
     ax.plot(tl, theory.viscoelastic_msd_long_time(tl, vp.tau0, vp.D0), "r:", lw=1.5,
             label=r"$t^{1/6}$: $36D_0\tau_0^{5/6}t^{1/6}$")
@@ -224,8 +225,8 @@ def fig3_bottom(ds, spec, vp):
         ax.plot(tt, y_ref * (tt / tt[-1]) ** -1.0 / 3, "g--", lw=1, label=r"slope $-1$")
     ax.set(xscale="log", yscale="log", xlabel=r"trajectory length $t$ [time]",
            ylabel=r"$\langle\overline{\delta^2(\Delta)}\rangle$ [length$^2$]")
-    ax.legend(fontsize=7, loc="lower left")
-    inset = ax.inset_axes([0.6, 0.6, 0.37, 0.36])
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    inset = ax.inset_axes([0.1, 0.08, 0.36, 0.32])  # lower left: empty in log-log (short t, small values)
     j = int(np.argmin(np.abs(lags - vp.tau0)))
     per = ds.tamsd_replica.values[:, :, j] if "tamsd_replica" in ds else ds.tamsd.values[None, :, j]
     m = (lengths >= 3 * lags[j]) & np.all(np.isfinite(per), axis=0)
@@ -463,10 +464,10 @@ def figures(ds, hom=None) -> list[tuple[str, str]]:
             out += [fig2_bottom(ds, spec, kp), fig_s1(ds, spec, kp, None)]
     elif vp is not None:
         out.append(fig3_top(ds, spec, vp))
-    else:
-        out.append(fig_msd_elastic(ds, spec))
         if has_tamsd:
             out += [fig3_bottom(ds, spec, vp), fig_s1(ds, spec, None, vp)]
+    else:
+        out.append(fig_msd_elastic(ds, spec))
     if "velocity" in ds:
         out.append(fig_velocity(ds, spec, kp, vp))
     if has_tamsd and "tamsd_eb" in ds:

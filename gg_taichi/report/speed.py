@@ -58,6 +58,12 @@ def default_mask(ds) -> np.ndarray | None:
         return np.broadcast_to(np.asarray(ds["default"].values) != 0, shape)
     spec = {}
     text = ds.attrs.get("default")
+    dims = ds["wall_s"].dims
+    if isinstance(text, str) and len(dims) == 1:
+        # a 1-D study names its default point by its label (the coordinate's value)
+        hit = ds[dims[0]].values.astype(str) == text.strip()
+        if hit.any():
+            return hit
     if isinstance(text, str) and "=" in text:
         for part in text.split(","):
             k, _, v = part.partition("=")
@@ -70,7 +76,6 @@ def default_mask(ds) -> np.ndarray | None:
     if not spec:
         return None
     mask = np.ones(shape, dtype=bool)
-    dims = ds["wall_s"].dims
     for k, v in spec.items():
         if k not in dims:
             return None
@@ -98,6 +103,15 @@ def study_figures(ds) -> list[tuple[str, str]]:
     for ax, q in zip(axes, names):
         err = ds[f"err_{q}"].transpose(*dims).values
         c = cost.transpose(*dims).values
+        if lead is None:  # 1-D: independent points (labels), no line through them
+            ok = np.isfinite(c) & np.isfinite(err) & (err > 0)
+            ax.plot(c[ok], err[ok], "o", ms=5, label=q)
+            if f"floor_{q}" in ds:
+                fl = ds[f"floor_{q}"].values
+                ax.plot(c[ok], fl[ok], "_", color="k", ms=12, mew=1.5, label="statistical floor (1 SE)")
+            for xi, yi, v in zip(c[ok], err[ok], ds[inner].values[ok]):
+                ax.annotate(str(v), (xi, yi), fontsize=6, xytext=(3, 2), textcoords="offset points")
+            groups = []
         for g in groups:
             sel = (g,) if g is not None else ()
             label = f"{lead} = {ds[lead].values[g]}" if lead else q
@@ -114,6 +128,9 @@ def study_figures(ds) -> list[tuple[str, str]]:
             ax.plot(c[mk], err[mk], "*", color="crimson", ms=14, mfc="none", mew=1.5, label="default choice")
         ax.set(xscale="log", yscale="log", xlabel="cost: wall time $w$ [s]",
                ylabel=f"relative error of {q} [1]", title=q)
+        from matplotlib.ticker import NullFormatter
+
+        ax.xaxis.set_minor_formatter(NullFormatter())  # narrow cost ranges: minor labels would overlap
         ax.legend(fontsize=7)
     title = ds.attrs.get("title", ds.attrs.get("study"))
     cap = (f"{title}: error against cost (point labels: {inner}); the red star is the default choice. "
