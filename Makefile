@@ -6,9 +6,10 @@ CLI    := $(PY) -m gg_taichi.cli
 STAMP  := $(VENV)/.installed-stamp
 SPECS  := $(wildcard experiments/*.yaml)
 NAMES  := $(basename $(notdir $(SPECS)))
+HARD   := $(basename $(notdir $(wildcard experiments/hard-cases/*.yaml)))
 DEFAULT_EXPERIMENT := fig2-constant-eps
 
-.PHONY: install test bench experiment experiments report sbm-speed-error clean $(NAMES)
+.PHONY: install test bench experiment experiments report sbm-speed-error hard-cases clean $(NAMES)
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -42,6 +43,12 @@ studies: sbm-speed-error $(STUDY_NAMES)  ## every speed-against-error study (exp
 
 $(STUDY_NAMES): %: $(STAMP)  ## one study: experiments/studies/<name>.yaml -> data/<name>.nc
 	$(CLI) study experiments/studies/$@.yaml -o data/$@.nc
+
+hard-cases: $(STAMP)  ## every spec in experiments/hard-cases/ (exit 3, a detected collapse, is an outcome), one report
+	@mkdir -p data/hard-cases
+	@for n in $(HARD); do $(CLI) run experiments/hard-cases/$$n.yaml -o data/hard-cases/$$n.nc --no-progress; \
+	  rc=$$?; echo "hard case $$n: exit $$rc"; [ $$rc -eq 0 ] || [ $$rc -eq 3 ] || exit $$rc; done
+	$(CLI) report data/hard-cases/*.nc -o reports/hard-cases.html --json reports/hard-cases.json
 
 report: $(STAMP)  ## a report for every dataset in data/
 	@for f in data/*.nc; do n=$$(basename $$f .nc); \
