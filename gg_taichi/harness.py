@@ -26,35 +26,37 @@ def default_output(spec, out_dir="data") -> Path:
 
 
 def check_writable(path: Path) -> None:
-    """Refuse (SpecError, one line) a dataset path that cannot be written, before any run.
+    """Refuse (SpecError, one line) a dataset path that cannot be written, creating nothing.
 
-    Creates the missing folders of ``path`` (as the run would) and probes the folder
-    with an empty file; root bypasses permission bits, so the probe is the real test.
+    The path must not be a folder or an existing file other than a gg-taichi dataset, and
+    the nearest existing folder above it must take a new file (probed with an empty file,
+    removed at once: root bypasses permission bits, so the probe is the real test).
     """
     path = Path(path)
     if path.is_dir():
         raise specs.SpecError(f"{path}: is a folder; give a dataset file path, e.g. -o {path / 'run.nc'}")
     folder = path.parent if str(path.parent) else Path(".")
-    for above in (folder, *folder.parents):
-        if above.exists() or above.is_symlink():
-            if not above.is_dir():
-                raise specs.SpecError(f"{path}: {above} is a file, not a folder; choose another -o path")
-            break
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise specs.SpecError(f"{path}: cannot create the folder {folder} ({exc.strerror}); "
-                              "choose another -o path") from None
-    probe = folder / f".gg-taichi-probe-{os.getpid()}"
+    existing = next(p for p in (folder, *folder.parents, Path(".")) if p.exists() or p.is_symlink())
+    if not existing.is_dir():
+        raise specs.SpecError(f"{path}: {existing} is a file, not a folder; choose another -o path")
+    probe = existing / f".gg-taichi-probe-{os.getpid()}"
     try:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
-        raise specs.SpecError(f"{path}: the folder {folder} is not writable ({exc.strerror}); "
+        raise specs.SpecError(f"{path}: the folder {existing} is not writable ({exc.strerror}); "
                               "choose another -o path") from None
     if path.exists() and not _is_dataset(path):
         raise specs.SpecError(f"{path}: exists and is not a gg-taichi dataset; remove it or choose "
                               "another -o path (a run never overwrites other files)")
+
+
+def _make_folder(path: Path) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise specs.SpecError(f"{path}: cannot create the folder {path.parent} ({exc.strerror}); "
+                              "choose another -o path") from None
 
 
 def _is_dataset(path: Path) -> bool:
@@ -116,9 +118,10 @@ def run_one(spec, out: Path, *, arch=None, force=False, client=None, progress=Tr
     h = specs.spec_hash(spec)
     if out.exists() and not force and datasets.dataset_matches(out, h):
         return out, False
+    check_writable(out)
     if client is None:  # a backend that cannot start (arch, f64) fails before any file exists
         runner.ensure_backend(spec, arch)
-    check_writable(out)
+    _make_folder(out)
     _remove_stale_temporaries(out)
     yaml_text = spec.to_yaml()
     t_log = specs.log_times(spec)

@@ -6,6 +6,7 @@ default ``data/`` would show), with ``-o`` into an empty output folder. Most cas
 validation before Taichi starts.
 """
 
+import os
 import subprocess
 import sys
 
@@ -77,7 +78,7 @@ CASES = [
      ["backend.precision", "f64 is not supported by Taichi on metal", "precision: f32"], False),
     ("f64-on-metal-option", GOOD, RUN + ["--arch", "metal"],
      ["--arch metal", "no f64", "precision: f32"], False),
-    ("f64-on-a-backend-without-it", GOOD, RUN,
+    ("f64-on-a-backend-without-it", GOOD, ["run", "{spec}", "-o", "{out}/new/folder/x.nc"],
      ["backend.precision", "no 64-bit floats", "precision: f32"], True),
     ("f32-deep-cooling", edit(("arch: cpu", "arch: cpu, precision: f32"), ("t_end: 5.0", "t_end: 1.0e20")), RUN,
      ["backend.precision", "f32 cannot hold this run", "use precision: f64"], False),
@@ -108,6 +109,13 @@ CASES = [
      ["blocker is a file, not a folder", "choose another -o path"], False),
     ("output-in-proc", GOOD, ["run", "{spec}", "-o", "/proc/gg-taichi-x.nc"],
      ["/proc/gg-taichi-x.nc", "not writable", "choose another -o path"], False),
+    ("output-in-a-new-folder-in-proc", GOOD, ["run", "{spec}", "-o", "/proc/gg-taichi-new/x.nc"],
+     ["the folder /proc is not writable", "choose another -o path"], False),
+    ("sweep-output-is-another-file", edit(("seed: 1", "seed: 1\nsweep: {restitution.value: [0.5, 0.9]}")),
+     ["run", "{spec}", "-o", "{tmp}/blocker"], ["blocker: exists and is not a gg-taichi dataset"], False),
+    ("sweep-f32-deep-cooling",
+     edit(("t_end: 5.0", "t_end: 1.0e20"), ("seed: 1", "seed: 1\nsweep: {backend.precision: [f64, f32]}")), RUN,
+     ["sweep.backend.precision[1]", "f32 cannot hold this run", "use precision: f64"], False),
     ("output-is-a-folder", GOOD, ["run", "{spec}", "-o", "{out}"],
      ["is a folder", "give a dataset file path"], False),
     ("output-is-another-file", GOOD, ["run", "{spec}", "-o", "{tmp}/blocker"],
@@ -122,46 +130,69 @@ CASES = [
 ]
 
 
-@pytest.fixture(scope="module")
-def foreign_netcdf(tmp_path_factory):
+BLOCKER_TEXT = "a regular file, not a folder and not a dataset\n"
+
+
+def _foreign_netcdf(path):
     import netCDF4
 
-    path = tmp_path_factory.mktemp("foreign") / "foreign.nc"
     with netCDF4.Dataset(path, "w") as nc:
         nc.createDimension("x", 3)
         nc.createVariable("a", "f8", ("x",))[:] = [1.0, 2.0, 3.0]
         nc.title = "not from gg-taichi"
-    return path.read_bytes()
 
 
-@pytest.mark.parametrize("text,argv,fragments,no_f64", [pytest.param(*c[1:], id=c[0]) for c in CASES])
-def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, foreign_netcdf, text, argv, fragments,
-                                                            no_f64):
-    spec, out, cwd = tmp_path / "spec.yaml", tmp_path / "out", tmp_path / "cwd"
-    out.mkdir()
-    cwd.mkdir()
+def _launch(root, case):
+    """Set up the case's folder and start its command line (not waiting for it)."""
+    name, text, argv, _, no_f64 = case
+    tmp = root / name
+    out, cwd = tmp / "out", tmp / "cwd"
+    for d in (tmp, out, cwd):
+        d.mkdir()
     if text is not None:
-        spec.write_text(text)
-    blocker = tmp_path / "blocker"
-    blocker.write_text("a regular file, not a folder and not a dataset\n")
-    (tmp_path / "foreign.nc").write_bytes(foreign_netcdf)
-    before = sorted(p.name for p in tmp_path.iterdir())
-    subs = dict(spec=spec, out=out, tmp=tmp_path)
-    args = [a.format(**subs) for a in argv]
+        (tmp / "spec.yaml").write_text(text)
+    (tmp / "blocker").write_text(BLOCKER_TEXT)
+    _foreign_netcdf(tmp / "foreign.nc")
+    subs = dict(spec=tmp / "spec.yaml", out=out, tmp=tmp)
     head = ["-c", NO_F64] if no_f64 else ["-m", "gg_taichi.cli"]
-    proc = subprocess.run([sys.executable, *head, *args], capture_output=True, text=True, cwd=cwd,
-                          timeout=120, stdin=subprocess.DEVNULL)
-    assert proc.returncode == 2, (proc.returncode, proc.stderr)
-    assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout
-    lines = proc.stderr.splitlines()
-    assert len(lines) == 1, proc.stderr
+    state = dict(subs=subs, before=sorted(p.name for p in tmp.iterdir()),
+                 foreign=(tmp / "foreign.nc").read_bytes())
+    proc = subprocess.Popen([sys.executable, *head, *(a.format(**subs) for a in argv)], cwd=cwd, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    return proc, state
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    """Every case's command line, run a few at a time (the cases are independent)."""
+    root = tmp_path_factory.mktemp("bad-input")
+    done, pending, queue = {}, [], list(CASES)
+    while queue or pending:
+        while queue and len(pending) < max(2, os.cpu_count() or 1):
+            case = queue.pop(0)
+            pending.append((case[0], *_launch(root, case)))
+        name, proc, state = pending.pop(0)
+        stdout, stderr = proc.communicate(timeout=120)
+        done[name] = (proc.returncode, stdout, stderr, state)
+    return done
+
+
+@pytest.mark.parametrize("name,fragments", [pytest.param(c[0], c[3], id=c[0]) for c in CASES])
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(results, name, fragments):
+    code, stdout, stderr, state = results[name]
+    assert code == 2, (code, stderr)
+    assert "Traceback" not in stderr and "Traceback" not in stdout
+    lines = stderr.splitlines()
+    assert len(lines) == 1, stderr
     line = lines[0]
     assert line.startswith("gg-taichi: "), line
+    subs = state["subs"]
     for frag in fragments:
         assert frag.format(**subs) in line, (frag, line)
     # nothing written: no dataset, no temporary or probe file, no default data/ or reports/
-    assert list(out.iterdir()) == []
-    assert list(cwd.iterdir()) == []
-    assert sorted(p.name for p in tmp_path.iterdir()) == before
-    assert blocker.read_text() == "a regular file, not a folder and not a dataset\n"
-    assert (tmp_path / "foreign.nc").read_bytes() == foreign_netcdf
+    tmp = subs["tmp"]
+    assert list(subs["out"].iterdir()) == []
+    assert list((tmp / "cwd").iterdir()) == []
+    assert sorted(p.name for p in tmp.iterdir()) == state["before"]
+    assert (tmp / "blocker").read_text() == BLOCKER_TEXT
+    assert (tmp / "foreign.nc").read_bytes() == state["foreign"]
