@@ -245,9 +245,13 @@ def combine(paths, runs, sweep, out: Path) -> Path:
         ds = ds.assign_coords({key.replace(".", "_"): ("run", np.array(vals))})
     ds.attrs["sweep"] = ", ".join(sweep)
     ds.attrs["runs"] = ", ".join(str(p) for p in paths)
-    tmp = out.with_name(f".{out.name}.tmp")
-    ds.to_netcdf(tmp)
-    tmp.replace(out)
+    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")  # the stale-temporary sweep knows this name
+    try:
+        ds.to_netcdf(tmp)
+        tmp.replace(out)
+    except BaseException:  # interrupted or failed: no half-written combined dataset stays behind
+        tmp.unlink(missing_ok=True)
+        raise
     return out
 
 

@@ -134,3 +134,31 @@ def test_killed_run_leaves_no_dataset_and_the_next_run_cleans_up(tmp_path):
     short = write(tmp_path, GOOD, "short.yaml")
     assert cli("run", str(short), "-o", str(out_dir / "k.nc"), "--no-progress").returncode == 0
     assert [f.name for f in out_dir.iterdir()] == ["k.nc"]
+
+
+def test_interrupted_sweep_keeps_finished_points_and_no_temporary(tmp_path, monkeypatch, capsys):
+    """Ctrl-C while the combined dataset of a sweep is being written: the finished points stay,
+    no half-written or temporary file does, and the message gives the command to rerun."""
+    import xarray as xr
+
+    from gg_taichi import cli as cli_mod
+
+    def interrupted(self, path, *args, **kwargs):
+        with open(path, "wb") as fh:
+            fh.write(b"CDF half")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", interrupted)
+    previous = signal.getsignal(signal.SIGTERM)
+    spec = write(tmp_path, GOOD + "sweep: {restitution.value: [0.5, 0.9]}\n")
+    argv = ["run", str(spec), "-o", str(tmp_path / "out" / "s.nc"), "--no-progress"]
+    try:
+        assert cli_mod.main(argv) == 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1].startswith("gg-taichi: interrupted") and "Traceback" not in "\n".join(err)
+    assert shlex.split(err[-1].split("Rerun: ", 1)[1]) == ["gg-taichi", *argv]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["s"]  # no s.nc, no .s.nc.tmp-*
+    assert sorted(p.name for p in (tmp_path / "out" / "s").iterdir()) == [
+        "tiny--restitution.value=0.5.nc", "tiny--restitution.value=0.9.nc"]
