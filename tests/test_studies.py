@@ -65,6 +65,7 @@ def assert_schema(ds, study, default):
     for key in ("spec", "spec_hash", "title", "comment", "default"):
         assert ds.attrs[key], key
     assert ds.attrs["default"].startswith(default)
+    assert ds["default"].dims == ("point",) and ds["default"].values.sum() == (default in ds.point.values)
     assert list(ds.sizes) == ["point"] and ds.point.dtype.kind in "OU"
     assert "wall_s" in ds and ds.wall_s.attrs["units"] == "s" and np.all(ds.wall_s.values > 0)
     errs = [v for v in ds.data_vars if v.startswith("err_")]
@@ -81,12 +82,11 @@ def test_ensemble_error_floor_scales_as_inverse_sqrt_of_ensemble(tmp_path):
 
     Tolerance from the spread of a jackknife SE over R replicas: sd(ln SE) ~ 1/sqrt(2(R-1)).
     """
-    doc = {"study": "edmd-ensemble-error", "scene": PAPER, "n_particles": [125, 500],
-           "replicas": [4, 16], "n_lags": 5}
+    doc = {"study": "edmd-ensemble-error", "scene": PAPER, "points": [[125, 4], [125, 16], [500, 16]],
+           "n_lags": 5}
     path, ds = run_file(tmp_path, doc)
     assert_schema(ds, "edmd-ensemble-error", "N=1000 x 4 replicas")
-    assert list(ds.point.values) == ["N=125 x 4 replicas", "N=125 x 16 replicas",
-                                     "N=500 x 4 replicas", "N=500 x 16 replicas"]
+    assert list(ds.point.values) == ["N=125 x 4 replicas", "N=125 x 16 replicas", "N=500 x 16 replicas"]
     x = np.log(ds.ensemble_size.values.astype(float))
     sd = 1 / np.sqrt(2 * (ds.replicas.values - 1))
     slopes, sigmas = [], []
@@ -100,11 +100,13 @@ def test_ensemble_error_floor_scales_as_inverse_sqrt_of_ensemble(tmp_path):
     k, sk = np.mean(slopes), np.sqrt(np.sum(np.square(sigmas))) / 2
     print(f"d ln SE / d ln(NR) = {slopes} -> {k:.3f} +- {sk:.3f}")
     assert sk < 0.15 and abs(k + 0.5) < 3 * sk  # and a flat SE (k = 0) is > 3 sigma away
-    # the errors against the pooled reference of the other points are of the floor's size
-    for q, scale in (("tau0", ds.tau0.values), ("tamsd_exponent", 1.0)):
-        err = ds[f"err_{q}"].values
-        floor = ds[f"floor_{q}"].values
-        assert np.all(np.isfinite(err)) and np.sqrt(np.mean((err / floor) ** 2)) < 3
+    # the exponent's errors against the pooled reference of the other points are of the floor's size
+    err, floor = ds.err_tamsd_exponent.values, ds.floor_tamsd_exponent.values
+    assert np.all(np.isfinite(err)) and np.sqrt(np.mean((err / floor) ** 2)) < 3
+    # tau0 of the two N = 125 ensembles agree within their floors (N = 125 itself cools ~3 %
+    # faster than N >= 250, a finite-size effect that err_tau0 against N = 500 shows)
+    t, se = ds.tau0.values[:2], ds.tau0_se.values[:2]
+    assert abs(t[0] - t[1]) < 3 * np.hypot(*se) and np.all(np.isfinite(ds.err_tau0.values))
     # the exponent of Delta/t, and tau0 near kinetic theory (its ~1.7 % offset)
     assert np.all(np.abs(ds.tamsd_exponent.values - 1) < 0.1)
     assert np.all(ds.err_tau0_theory.values < 0.1)
@@ -154,6 +156,8 @@ def test_tamsd_grid_coarser_costs_less_and_errs_more(tmp_path):
      "n_particle: unknown key; did you mean 'n_particles'"),
     ({"study": "edmd-ensemble-error", "scene": PAPER, "n_particles": [100], "replicas": [1]},
      "replicas.0"),
+    ({"study": "edmd-ensemble-error", "scene": PAPER, "n_particles": [100], "points": [[100, 2], [200, 2]]},
+     "either n_particles and replicas .* or points"),
     ({"study": "edmd-precision", "scene": "missing.yaml", "cases": [{"label": "a"}]}, "scene: .*no such file"),
     ({"study": "edmd-precision", "scene": PAPER, "set": {"restitution.value": 1.5},
       "cases": [{"label": "a"}]}, "restitution.value"),
@@ -165,7 +169,7 @@ def test_bad_study_specs_are_one_line(tmp_path, doc, needle):
     with pytest.raises(studies.StudyError) as info:
         path = write_study(tmp_path, doc)
         study, scene, fn = studies.load_study(path)
-        if doc["study"] == "tamsd-grid":  # the lags are checked against the grid before any run
+        if doc["study"] in ("tamsd-grid", "edmd-ensemble-error"):  # checked before any run
             fn(study, scene, tmp_path / "o.nc", log=lambda m: None, source=str(path))
     msg = str(info.value)
     assert "\n" not in msg and re.search(needle, msg), msg
@@ -199,3 +203,17 @@ def test_cli_study_errors_exit_2_with_one_line(tmp_path):
     lines = [l for l in proc.stderr.splitlines() if l.strip() and not l.startswith("[Taichi]")]
     assert proc.returncode == 2 and len(lines) == 1 and "factors" in lines[0], proc.stderr
     assert not (tmp_path / "x.nc").exists()
+
+
+@pytest.mark.parametrize("name", ["sbm-speed-error", "edmd-ensemble-error", "edmd-precision", "tamsd-grid"])
+def test_shipped_study_specs_load(name):
+    """experiments/studies/<name>.yaml selects its study; make <name> runs it."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "experiments" / "studies" / f"{name}.yaml"
+    study, scene, fn = studies.load_study(path)
+    assert study.study == name and scene is not None and callable(fn)
+    if name == "edmd-ensemble-error":  # the default specs' ensemble is one of the points
+        assert scene.system.n_particles in study.n_particles and scene.replicas in study.replicas
+    makefile = (path.parents[2] / "Makefile").read_text()
+    assert f"experiments/studies/{name}.yaml" in makefile or "experiments/studies/$@.yaml" in makefile

@@ -15,7 +15,8 @@ readable label (``"N=1000 x 4 replicas"``), with ``wall_s`` (cost), ``err_<q>`` 
 meaningful, ``floor_<q>`` (the statistical floor of that error), and the attributes
 ``study``, ``spec`` (the study spec as YAML, its scene resolved inline), ``spec_hash``,
 ``title``, ``comment`` (what is measured, how the error is defined), ``default`` (the
-label of the point the default specs use) and provenance.
+label of the point the default specs use; also a variable ``default``, 1 at that point)
+and provenance.
 """
 
 from __future__ import annotations
@@ -210,6 +211,8 @@ def write_dataset(out, *, study: str, spec_yaml: str, spec_hash: str, title: str
         arr = np.asarray(values)
         ds[name] = ("point", arr.astype(float) if arr.dtype.kind in "biuf" else arr.astype(object))
         ds[name].attrs.update(units=units, long_name=long_name)
+    ds["default"] = ("point", np.array([lab == default for lab in labels], dtype=np.int8))
+    ds["default"].attrs.update(units="1", long_name="1 at the point the default specs use")
     info = backend.current()
     ds.attrs.update({
         "study": study, "title": title, "comment": comment, "default": default_note,

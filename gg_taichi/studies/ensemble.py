@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from typing import Literal
+from typing import Literal, Optional
 
 import numpy as np
 from pydantic import Field, conint, conlist
@@ -36,8 +36,12 @@ NAME = "edmd-ensemble-error"
 
 class Spec(StudySpec):
     study: Literal["edmd-ensemble-error"]
-    n_particles: conlist(conint(ge=2), min_length=1) = Field(description="N of each point")
-    replicas: conlist(conint(ge=2), min_length=1) = Field(description="R of each point (>= 2: jackknife)")
+    n_particles: Optional[conlist(conint(ge=2), min_length=1)] = Field(
+        None, description="N values; every N x replicas combination is a point")
+    replicas: Optional[conlist(conint(ge=2), min_length=1)] = Field(
+        None, description="R values (>= 2: the jackknife needs two replicas)")
+    points: Optional[conlist(conlist(conint(ge=2), min_length=2, max_length=2), min_length=2)] = Field(
+        None, description="explicit [N, R] points instead of n_particles x replicas")
     haff_t_min_tau_c: float = Field(2.0, gt=0, description="Haff fit from this many tau_c(0)")
     haff_t_max_tau0: float = Field(3.0, gt=0, description="Haff fit up to this many tau0")
     lag_min_tau0: float = Field(10.0, gt=0, description="TAMSD exponent from Delta = this many tau0")
@@ -131,7 +135,12 @@ def leave_one_out(values, weights):
 def run(study: "Spec", scene: specs.Spec, out, log=print, source: str = "<study>"):
     kp0 = _check_scene(scene, source)
     n0, L0 = scene.system.n_particles, scene.system.box_length
-    points = list(itertools.product(study.n_particles, study.replicas))
+    if (study.points is None) == (study.n_particles is None or study.replicas is None) or (
+            study.points is not None and (study.n_particles or study.replicas)):
+        raise StudyError(f"{source}: give either n_particles and replicas (every combination is a point) "
+                         "or points: [[N, R], ...]", path="points", source=source)
+    points = ([tuple(p) for p in study.points] if study.points is not None
+              else list(itertools.product(study.n_particles, study.replicas)))
     if len(points) < 2:
         raise StudyError(f"{source}: n_particles x replicas: give at least two points (the reference of "
                          "each point is the pooled estimate of the others)")

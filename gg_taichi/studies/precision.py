@@ -172,6 +172,8 @@ def run(study: "Spec", scene: specs.Spec, out, log=print, source: str = "<study>
                 f"tau0 {row['tau0']:.3f} +- {row['tau0_se']:.3f}" + (f"  STOPPED: {row['stopped']}" if row["stopped"] else ""))
     col = {k: [r[k] for r in rows] for k in rows[0]}
     default = f"f64 {study.cases[0].label}"
+    summary = summarize(rows)
+    log(summary)
     data = {
         "wall_s": (col["wall_s"], "s", "event-loop time of the child (compile excluded)"),
         "sampling_s": (col["sampling_s"], "s", "sampling loop with the invariant checks"),
@@ -201,7 +203,33 @@ def run(study: "Spec", scene: specs.Spec, out, log=print, source: str = "<study>
             "|T/T0 - 1| (elastic cases), err_overlap = max(0, -min gap), err_momentum = max |P|/N/sqrt(T/m), "
             f"err_tau0 = |tau0/tau0_f64 - 1| with tau0 from OLS of T^-1/2 vs t over [{study.haff_t_min_tau_c:g} "
             f"tau_c(0), {study.haff_t_max_tau0:g} tau0] (floor: jackknife SEs combined). wall_s = event loop."),
-        default=default, labels=labels, coords=coords, data=data)
+        default=default, labels=labels, coords=coords, data=data, attrs={"summary": summary})
+
+
+def summarize(rows) -> str:
+    """One line per case: what f32 holds against f64 (and what it does not)."""
+    by = {(r["case"], r["precision"]): r for r in rows}
+    lines = []
+    for case in dict.fromkeys(r["case"] for r in rows):
+        a, b = by.get((case, "f64")), by.get((case, "f32"))
+        if a is None or b is None:
+            continue
+        bits = []
+        if np.isfinite(a["err_energy"]):
+            bits.append(f"max |T/T0 - 1| {b['err_energy']:.1e} (f32) vs {a['err_energy']:.1e} (f64)")
+        bits.append(f"max |P|/N/sqrt(T/m) {b['err_momentum']:.1e} vs {a['err_momentum']:.1e}")
+        over = [f"{p} overlaps by {r['err_overlap']:.1e} x 2a" for p, r in (("f32", b), ("f64", a))
+                if r["err_overlap"] > 0]
+        bits.append("; ".join(over) if over else
+                    f"no overlap (min gap {b['min_gap']:.1e} vs {a['min_gap']:.1e} x 2a)")
+        if np.isfinite(b["err_tau0"]):
+            z = b["err_tau0"] / b["floor_tau0"]
+            bits.append(f"tau0 {b['tau0']:.4g} vs {a['tau0']:.4g} ({b['err_tau0']:.2%}, {z:.1f} sigma)")
+        bits.append(f"event loop {b['wall_s']:.3g} s vs {a['wall_s']:.3g} s")
+        if b["stopped"]:
+            bits.append(f"f32 stopped at t = {b['t_reached']:.4g}: {b['stopped']}")
+        lines.append(f"{case}: " + ", ".join(bits))
+    return " | ".join(lines)
 
 
 def main() -> int:
