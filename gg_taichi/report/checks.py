@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from .common import (Check, finite_times, hypot3, is_viscoelastic, kinetic, mean_sem, not_applicable,
+from .common import (Check, finite_times, hypot3, is_elastic, is_viscoelastic, kinetic, mean_sem, not_applicable,
                      scene, slope_jackknife, verdict, visco)
 from .homogeneity import check_hcs, homogeneity
 from .io import is_study
@@ -339,10 +339,10 @@ def check_ergodicity(ds, spec, hom) -> Check:
     """eps = 1: <delta^2(Delta)> = <R^2(Delta)>; eps < 1: they differ."""
     if spec.model != "edmd":
         return not_applicable("ergodic-control", "the SBM model is checked against its own theory")
-    if "tamsd" not in ds:
-        return not_applicable("ergodic-control", "dataset has no TAMSD")
     elastic = spec.restitution.law == "constant" and spec.restitution.value == 1.0
     name = "ergodic-control" if elastic else "nonergodic"
+    if "tamsd" not in ds:
+        return not_applicable(name, "dataset has no TAMSD (no uniform grid)")
     lags, t_len = ds.lag.values, float(ds.length.values[-1])
     gate = hom.gate(name, t_len, "the time-averaged MSD")
     if gate:
@@ -376,7 +376,7 @@ def edmd_checks(ds, spec, hom=None) -> list[Check]:
     if is_viscoelastic(spec):
         checks.append(check_visco_cooling(ds, spec, vp, hom))
         checks += check_visco_bounds(ds, spec, vp, hom)
-    else:
+    elif not is_elastic(spec):  # the elastic control asks only for ergodicity (and its invariants)
         checks += [check_haff(ds, spec, kp, hom), check_haff_local(ds, spec, kp, hom),
                    check_tau_v(ds, spec, kp, hom), check_log_msd(ds, spec, kp, hom)]
         checks += check_tamsd_delta_over_t(ds, spec, kp, hom)

@@ -1,5 +1,7 @@
 """Stability checks of hard cases on synthetic datasets: each broken invariant fails its own check."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from report_synthetic import elastic_dataset, haff_dataset
@@ -71,3 +73,26 @@ def test_haff_local_tau0_passes_on_haff_and_fails_on_another_exponent():
     assert verdicts(ds)["haff-local-tau0"].verdict == "fail"
     ds, kp = haff_dataset(tamsd=False, t_end=100.0)  # T falls only to 0.3 T0: not deep cooling
     assert verdicts(ds)["haff-local-tau0"].verdict == "not applicable"
+
+
+HARD_CASE = Path(__file__).resolve().parents[2] / "experiments" / "hard-cases" / "dense-lattice-0.45.yaml"
+
+
+@pytest.mark.skipif(not HARD_CASE.exists(), reason="the hard-case spec is not in this checkout")
+def test_real_dense_elastic_run_passes_the_stability_checks(tmp_path):
+    """The engine itself, phi = 0.45 from a lattice (shortened): invariants and Carnahan-Starling."""
+    import yaml
+
+    from gg_taichi import harness, specs
+
+    data = yaml.safe_load(HARD_CASE.read_text())
+    data["sampling"].update(t_end=20.0, log_samples=25)
+    out = tmp_path / "dense.nc"
+    harness.run_spec(specs.parse_spec(data), out, progress=False, log=lambda m: None)
+    from gg_taichi.report import load
+
+    v = verdicts(load(out))
+    for name in ("run-completed", "no-overlap", "momentum-conserved", "energy-conserved",
+                 "pressure-carnahan-starling"):
+        assert v[name].verdict == "pass", v[name]
+    assert "haff-law" not in v  # the elastic scene does not ask for Haff's law
