@@ -217,3 +217,20 @@ def test_shipped_study_specs_load(name):
         assert scene.system.n_particles in study.n_particles and scene.replicas in study.replicas
     makefile = (path.parents[2] / "Makefile").read_text()
     assert f"experiments/studies/{name}.yaml" in makefile or "experiments/studies/$@.yaml" in makefile
+
+
+def test_cli_plain_sbm_spec_is_the_sbm_study_and_dt_is_sbm_only(tmp_path):
+    sbm = write_study(tmp_path, yaml.safe_load(SPEC.replace("n_particles: 4000", "n_particles: 500")
+                                               .replace("t_end: 60.0", "t_end: 8.0")
+                                               .replace("uniform_t_max: 60.0", "uniform_t_max: 8.0")), "sbm.yaml")
+    out = tmp_path / "sbm.nc"
+    proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "study", str(sbm), "-o", str(out),
+                           "--dt", "0.1", "0.4"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    ds = xr.open_dataset(out)
+    assert ds.attrs["study"] == "sbm-speed-error" and list(ds.dt.values) == [0.1, 0.4]
+    other = write_study(tmp_path, {"study": "tamsd-grid", "scene": PAPER, "lags": [1024]}, "grid.yaml")
+    proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "study", str(other), "-o",
+                           str(tmp_path / "g.nc"), "--dt", "0.1"], capture_output=True, text=True, timeout=300)
+    lines = [l for l in proc.stderr.splitlines() if l.strip() and not l.startswith("[Taichi]")]
+    assert proc.returncode == 2 and len(lines) == 1 and "--dt" in lines[0], proc.stderr

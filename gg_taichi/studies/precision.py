@@ -155,6 +155,8 @@ def run(study: "Spec", scene: specs.Spec, out, log=print, source: str = "<study>
                        t_reached=float(m["time"][-1]) if m["time"] else 0.0, stopped=m["stopped"],
                        tau0=np.nan, tau0_se=np.nan, err_tau0=np.nan, floor_tau0=np.nan)
             row["err_overlap"] = max(0.0, -row["min_gap"])
+            over = np.flatnonzero(np.min(np.asarray(m["min_gap"], float).reshape(len(m["time"]), -1), axis=1) < 0)
+            row["t_first_overlap"] = float(m["time"][over[0]]) if over.size else np.nan
             if kp is not None and len(m["time"]) > 3:
                 fit = fit_haff(np.asarray(m["time"]), T.T, t_min=study.haff_t_min_tau_c * kp.tau_c0,
                                t_max=study.haff_t_max_tau0 * kp.tau0)
@@ -187,6 +189,7 @@ def run(study: "Spec", scene: specs.Spec, out, log=print, source: str = "<study>
         "tau0": (col["tau0"], "time", "Haff time tau0 (fit)"),
         "tau0_se": (col["tau0_se"], "time", "jackknife SE of tau0"),
         "t_reached": (col["t_reached"], "time", "last sampled time"),
+        "t_first_overlap": (col["t_first_overlap"], "time", "first sample with an overlap (NaN: none)"),
         "stopped": (col["stopped"], "1", "why the run stopped early ('' if it did not)"),
     }
     coords = {"precision": (col["precision"], "1", "floating-point precision of the kernels"),
@@ -218,8 +221,8 @@ def summarize(rows) -> str:
         if np.isfinite(a["err_energy"]):
             bits.append(f"max |T/T0 - 1| {b['err_energy']:.1e} (f32) vs {a['err_energy']:.1e} (f64)")
         bits.append(f"max |P|/N/sqrt(T/m) {b['err_momentum']:.1e} vs {a['err_momentum']:.1e}")
-        over = [f"{p} overlaps by {r['err_overlap']:.1e} x 2a" for p, r in (("f32", b), ("f64", a))
-                if r["err_overlap"] > 0]
+        over = [f"{p} overlaps by up to {r['err_overlap']:.1e} x 2a from t = {r['t_first_overlap']:.3g}"
+                for p, r in (("f32", b), ("f64", a)) if r["err_overlap"] > 0]
         bits.append("; ".join(over) if over else
                     f"no overlap (min gap {b['min_gap']:.1e} vs {a['min_gap']:.1e} x 2a)")
         if np.isfinite(b["err_tau0"]):
