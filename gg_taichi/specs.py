@@ -589,7 +589,7 @@ def _haff_tau0(spec: "Spec") -> Optional[float]:
     rest = spec.restitution
     if spec.model != "edmd" or rest is None or rest.law != "constant" or not rest.value < 1.0:
         return None
-    from .theory.kinetic import haff_time  # NumPy only; imported when needed
+    from .theory.kinetic import haff_time  # the theory package loads SciPy: only when needed
 
     return float(haff_time(collision_time(spec), float(rest.value)))  # type: ignore[arg-type]
 
