@@ -11,6 +11,10 @@ Examples::
 Exit codes: 0 ok; 2 bad input (one line on stderr naming the key or file and
 what to do); 3 the run stopped for a physical reason (dataset kept, marked
 incomplete); 4 report checks failed under --strict; 130 interrupted.
+
+``run`` checks the dataset path before anything is written: it must not be a
+folder, lie under a file, or name an existing file that is not a gg-taichi
+dataset (a run never overwrites other files), and its folder must be writable.
 """
 
 import argparse
