@@ -16,8 +16,8 @@ import math
 
 import numpy as np
 
-from .common import (Check, finite_times, hypot3, is_elastic, is_viscoelastic, kinetic, mean_sem, not_applicable,
-                     scene, slope_jackknife, verdict, visco)
+from .common import (Check, finite_times, hypot3, is_elastic, is_viscoelastic, kinetic, level_text, mean_sem,
+                     not_applicable, scene, sigma_level, slope_jackknife, verdict, visco)
 from .homogeneity import check_hcs, homogeneity
 from .io import is_study
 
@@ -43,12 +43,13 @@ def check_haff(ds, spec, kp, hom) -> Check:
     k = finite_times(ds) + 1
     fit = fit_haff(ds.time.values[:k], ds.temperature.values[:, :k], t_min=t_min, t_max=t_max)
     tau0, err = fit["tau0"], fit.error("tau0")
-    tol = hypot3(err, HAFF_MODEL_ACCURACY * kp.tau0)
+    R = ds.temperature.shape[0]
+    tol = hypot3(err, HAFF_MODEL_ACCURACY * kp.tau0, R)
     return Check("haff-law", verdict(abs(tau0 - kp.tau0) <= tol), expected=kp.tau0, measured=tau0, error=err,
                  tolerance=tol,
                  reason=(f"tau0 from OLS of T^-1/2 vs t over t in [{fit.window[0]:.3g}, {fit.window[1]:.3g}] "
                          "(2 tau_c to 100 tau0, cut at an HCS breakdown), jackknife over replicas; tolerance "
-                         "3 sigma (+) 3 % kinetic-theory accuracy (Enskog chi, Sonine a2; measured offset "
+                         f"{level_text(R)} (+) 3 % kinetic-theory accuracy (Enskog chi, Sonine a2; measured offset "
                          "1.7 % at phi = 0.065)"))
 
 
@@ -72,8 +73,13 @@ def check_haff_local(ds, spec, kp, hom) -> Check:
     if np.nanmean(T[:, -1]) > 1e-2 * T0:
         return not_applicable(name, f"not a deep-cooling run: T(t_end)/T0 = {np.nanmean(T[:, -1]) / T0:.3g} "
                                     "> 1e-2 (the local tau0 is resolved only once T has fallen by decades)")
+    # the reference: Haff's fit over its usual window (2 tau_c to 100 tau0; one OLS line over the whole of a
+    # deep-cooling run, tens of decades in t, is ill-conditioned)
+    fw = haff_window(ds, kp, hom)
+    if fw[1] < 10 * kp.tau0:
+        return not_applicable(name, f"no Haff fit to compare with: needs the HCS up to 10 tau0 = {10 * kp.tau0:.3g}")
+    fit = fit_haff(t, T, t_min=fw[0], t_max=fw[1])
     t_min, t_max = 2 * kp.tau_c0, hom.limit(float(t[-1]))
-    fit = fit_haff(t, T, t_min=t_min, t_max=t_max)
     m = (t >= t_min) & (t <= t_max)
     tt, TT = t[m], T[:, m]
     loc = local_tau0(tt, TT.mean(0), T0)
@@ -96,8 +102,8 @@ def check_haff_local(ds, spec, kp, hom) -> Check:
                  error=float(err[worst]), tolerance=float(tol[worst] * fit["tau0"]),
                  reason=(f"tau0 from each pair of consecutive samples (dt / d sqrt(T0/T), Eq. 1) over t in "
                          f"[{tt[0]:.3g}, {tt[-1]:.3g}] ({len(loc)} intervals, T falls to "
-                         f"{TT[:, -1].mean() / T0:.2g} T0) against the fitted tau0 {fit['tau0']:.4g} "
-                         f"(theory {kp.tau0:.4g}); shown: the worst interval, t = {tt[worst]:.3g}; tolerance "
+                         f"{TT[:, -1].mean() / T0:.2g} T0) against tau0 = {fit['tau0']:.4g} fitted over [{fit.window[0]:.3g}, "
+                         f"{fit.window[1]:.3g}] (theory {kp.tau0:.4g}); shown: the worst interval, t = {tt[worst]:.3g}; tolerance "
                          f"5 % (+) {q:.3g} sigma of that interval (jackknife over {R} replicas; 3-sigma level "
                          "Bonferroni-shared over the intervals, Student t)"))
 
@@ -129,9 +135,10 @@ def check_tau_v(ds, spec, kp, hom) -> Check:
     betas = {k: kp.tau0 / v for k, v in kp.tau_v_candidates.items()}
     others = sorted(abs(b - fit["beta"]) for k, b in betas.items() if k != name)
     # the verdict: the closest candidate is resolved from the next one by the data
-    ok = others[0] > 3 * fit.error("beta")
+    R = ds.velocity.shape[0]
+    ok = others[0] > sigma_level(R) * fit.error("beta")
     return Check("tau-v-candidate", verdict(ok), expected=betas[name], measured=fit["beta"],
-                 error=fit.error("beta"), tolerance="next candidate > 3 sigma away",
+                 error=fit.error("beta"), tolerance=f"next candidate > {level_text(R)} away",
                  reason=(f"beta = tau0/tau_v(0) from the decay of <v(0).v(t2)> (Eq. 5) over t2 in "
                          f"[{fit.window[0]:.3g}, {fit.window[1]:.3g}] with tau0 from kinetic theory; "
                          "candidates: " + ", ".join(f"{k} {b:.3g}" for k, b in betas.items()) +
@@ -166,7 +173,7 @@ def check_log_msd(ds, spec, kp, hom) -> Check:
     log_fit = fit_log_law(t[w], mean[w], sem_w)
     pow_fit = fit_power_law(t[w], mean[w], sem_w)
     log_better = log_fit.chi2_red < pow_fit.chi2_red
-    tol = hypot3(s.error("slope"), 0.10 * cands[best])
+    tol = hypot3(s.error("slope"), 0.10 * cands[best], R2.shape[0])
     ok = abs(s["slope"] - cands[best]) <= tol and log_better
     return Check("log-msd", verdict(ok), expected=cands[best], measured=s["slope"], error=s.error("slope"),
                  tolerance=tol,
@@ -175,7 +182,7 @@ def check_log_msd(ds, spec, kp, hom) -> Check:
                          "(candidates: " + ", ".join(f"{n} {v:.4g}" for n, v in cands.items()) + "); "
                          f"chi2/dof log law {log_fit.chi2_red:.3g} vs power law {pow_fit.chi2_red:.3g} "
                          f"({'log law better' if log_better else 'a power law fits better: not logarithmic'}); "
-                         "tolerance 3 sigma (+) 10 % (issue 4 acceptance)"))
+                         f"tolerance {level_text(R2.shape[0])} (+) 10 % (issue 4 acceptance)"))
 
 
 # ------------------------------------------------------------------ time-averaged MSD, constant eps
@@ -200,11 +207,12 @@ def check_tamsd_delta_over_t(ds, spec, kp, hom) -> list[Check]:
                                   f"needs >= 3 lags in [10 tau0, t/10] = [{10 * kp.tau0:.3g}, {t / 10:.3g}]"))
     else:
         e, err = slope_jackknife(lags, per[:, -1, :], m)
-        tol = hypot3(err, EXPONENT_ACCURACY)
+        tol = hypot3(err, EXPONENT_ACCURACY, per.shape[0])
         out.append(Check("tamsd-delta-over-t", verdict(abs(e - 1) <= tol), expected=1.0, measured=e, error=err,
                          tolerance=tol,
                          reason=(f"d ln<delta^2>/d ln Delta at t = {t:.3g} over Delta in [10 tau0, t/10]; "
-                                 "jackknife over replicas; tolerance 3 sigma (+) 0.1 (issue 4 acceptance)")))
+                                 f"jackknife over replicas; tolerance {level_text(per.shape[0])} (+) 0.1 (issue 4 "
+                                 "acceptance)")))
     # aging: exponent in t at a fixed lag tau0 << Delta
     j = int(np.argmin(np.abs(lags - 10 * kp.tau0)))
     mt = lengths >= 10 * lags[j]
@@ -212,11 +220,11 @@ def check_tamsd_delta_over_t(ds, spec, kp, hom) -> list[Check]:
         out.append(not_applicable("tamsd-aging", "needs >= 3 lengths t >= 10 Delta"))
     else:
         e, err = slope_jackknife(lengths, per[:, :, j], mt)
-        tol = hypot3(err, EXPONENT_ACCURACY)
+        tol = hypot3(err, EXPONENT_ACCURACY, per.shape[0])
         out.append(Check("tamsd-aging", verdict(abs(e + 1) <= tol), expected=-1.0, measured=e, error=err,
                          tolerance=tol,
                          reason=(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} over t >= 10 Delta; "
-                                 "jackknife over replicas; tolerance 3 sigma (+) 0.1")))
+                                 f"jackknife over replicas; tolerance {level_text(per.shape[0])} (+) 0.1")))
     return out
 
 
@@ -263,11 +271,12 @@ def check_visco_cooling(ds, spec, vp, hom) -> Check:
     T_lo = float(np.nanmean(T[:, m][:, 0]))
     # the law is leading order in c1: next-order terms are O(c1 (T/m)^(1/10)) relative, at the window's start
     model = 5.0 / 3.0 * spec.restitution.c1 * (T_lo / spec.system.mass) ** 0.1
-    tol = hypot3(err, model)
+    tol = hypot3(err, model, T.shape[0])
     return Check(name, verdict(abs(e - expected) <= tol), expected=expected, measured=e, error=err, tolerance=tol,
                  reason=(f"d ln T / d ln t over t in [{t[m][0]:.3g}, {t[m][-1]:.3g}] (>= 30 tau0, tau0 = "
                          f"{vp.tau0:.3g} leading order in c1) against (1 + t/tau0)^(-5/3) over the same window; "
-                         "jackknife over replicas; tolerance 3 sigma (+) 5/3 c1 (T/m)^(1/10) (next order in c1)"))
+                         f"jackknife over replicas; tolerance {level_text(T.shape[0])} (+) 5/3 c1 (T/m)^(1/10) (next order "
+                         "in c1)"))
 
 
 def visco_crossover_lag(vp, t):
@@ -300,9 +309,10 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
         half = len(idx) // 2
         parts = [slope_jackknife(lags, per[:, -1, :], np.isin(np.arange(len(lags)), p))
                  for p in (idx[:half + 1], idx[half:])]
-        tol = hypot3(err)
+        R = per.shape[0]
+        tol = hypot3(err, 0.0, R)
         ok = (1.0 - tol <= e <= 7.0 / 6.0 + tol
-              and all(1.0 - hypot3(pe) <= pv <= 7.0 / 6.0 + hypot3(pe) for pv, pe in parts))
+              and all(1.0 - hypot3(pe, 0.0, R) <= pv <= 7.0 / 6.0 + hypot3(pe, 0.0, R) for pv, pe in parts))
         out.append(Check(names[0], verdict(ok), expected="1 <= exponent <= 7/6", measured=e, error=err,
                          tolerance=tol,
                          reason=(f"d ln<delta^2>/d ln Delta at t = {t:.3g} over Delta in [Delta_c, t/10] = "
@@ -310,7 +320,7 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
                                  "between the bounds Delta^(7/6)/t (S16) and Delta/t^(5/6) (S18) means an "
                                  "exponent between 7/6 and 1; halves of the window: "
                                  + ", ".join(f"{pv:.3f} +- {pe:.2g}" for pv, pe in parts)
-                                 + "; jackknife over replicas; tolerance 3 sigma (the bounds are the paper's)")))
+                                 + f"; jackknife over replicas; tolerance {level_text(R)} (the bounds are the paper's)")))
     # exponent in t at a fixed lag: from -5/6 (SBM regime, Delta >> Delta_c(t)) towards -1 (t large)
     j = int(np.argmin(np.abs(lags - vp.tau0)))
     mt = (lengths >= max(10 * lags[j], 10 * vp.tau0)) & np.all(np.isfinite(per[:, :, j]), axis=0)
@@ -323,13 +333,15 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
     early = slope_jackknife(lengths, per[:, :, j], np.isin(np.arange(len(lengths)), idx[:half + 1]))
     late = slope_jackknife(lengths, per[:, :, j], np.isin(np.arange(len(lengths)), idx[half:]))
     drift_err = math.hypot(*(0.0 if not math.isfinite(x) else x for x in (early[1], late[1])))
-    ok = (late[0] < early[0] - 3 * drift_err and late[0] >= -1.0 - hypot3(late[1]) and early[0] > -1.0)
+    R = per.shape[0]
+    k = sigma_level(R)
+    ok = (late[0] < early[0] - k * drift_err and late[0] >= -1.0 - hypot3(late[1], 0.0, R) and early[0] > -1.0)
     out.append(Check(names[1], verdict(ok), expected=f"-1 <= late < early ({early[0]:.3f})", measured=late[0],
-                     error=late[1], tolerance=hypot3(late[1]),
+                     error=late[1], tolerance=hypot3(late[1], 0.0, R),
                      reason=(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} (~ tau0): early half of t in "
                              f"[{lengths[idx[0]]:.3g}, {lengths[idx[half]]:.3g}] {early[0]:.3f} +- {early[1]:.2g}, "
                              f"late half [{lengths[idx[half]]:.3g}, {lengths[idx[-1]]:.3g}] {late[0]:.3f} +- "
-                             f"{late[1]:.2g}: the exponent must fall by > 3 sigma (from -5/6 towards -1, Fig. 3 "
+                             f"{late[1]:.2g}: the exponent must fall by > {level_text(R)} (from -5/6 towards -1, Fig. 3 "
                              "inset) and not below -1; a constant-eps 1/t law has no drift; jackknife over replicas")))
     return out
 
@@ -354,14 +366,15 @@ def check_ergodicity(ds, spec, hom) -> Check:
     R2 = np.array([np.interp(lag, time, r) for r in ds.msd.values])
     r2, r2e = R2.mean(), (R2.std(ddof=1) / math.sqrt(len(R2)) if len(R2) > 1 else 0.0)
     diff, err = d2 - r2, math.hypot(d2e, r2e)
-    tol = 3 * err + 0.02 * r2  # 2 %: interpolation of <R^2> on the log grid
+    k = sigma_level(len(R2))
+    tol = k * err + 0.02 * r2  # 2 %: interpolation of <R^2> on the log grid
     if elastic:
         return Check(name, verdict(abs(diff) <= tol), expected=r2, measured=d2, error=err, tolerance=tol,
                      reason=f"eps = 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} equals <R^2(Delta)>; "
-                            "tolerance 3 sigma + 2 % (interpolation of <R^2> on the log grid)")
+                            f"tolerance {level_text(len(R2))} + 2 % (interpolation of <R^2> on the log grid)")
     return Check(name, verdict(abs(diff) > tol), expected=f"!= {r2:.4g}", measured=d2, error=err, tolerance=tol,
                  reason=f"eps < 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} differs from <R^2(Delta)> "
-                        "by more than 3 sigma + 2 % (interpolation of <R^2> on the log grid)")
+                        f"by more than {level_text(len(R2))} + 2 % (interpolation of <R^2> on the log grid)")
 
 
 # ------------------------------------------------------------------ dispatch

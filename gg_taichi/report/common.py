@@ -4,7 +4,8 @@ A :class:`Check` is one verdict of the report (and one row of its JSON):
 ``expected`` is the theory (a number or a statement), ``measured`` +- ``error``
 the data, ``tolerance`` the allowed deviation and ``reason`` how both were
 obtained and why the tolerance is what it is.  Tolerances are built from the
-measured uncertainties (3 sigma) plus, where a formula is itself approximate,
+measured uncertainties (the 3-sigma level: a Student-t quantile for errors estimated
+from R replicas, see :func:`sigma_level`) plus, where a formula is itself approximate,
 its stated accuracy -- never from constants chosen to make a verdict pass.
 """
 
@@ -127,10 +128,28 @@ def slope_jackknife(x, per_replica, mask):
     return full, float(np.sqrt((R - 1) / R * ((loo - loo.mean()) ** 2).sum()))
 
 
-def hypot3(err, model=0.0):
-    """3 sigma combined in quadrature with a model accuracy (NaN sigma counts as 0)."""
+def sigma_level(replicas=None) -> float:
+    """The multiple of a standard error that covers 99.73 % (the "3 sigma" level).
+
+    An error estimated from R replicas (standard error, jackknife) has R - 1 degrees of freedom, so the
+    level is the Student-t quantile (10.2 for R = 4, 3.3 for R = 64); 3 for errors of other origin.
+    """
+    if replicas is None or replicas < 2:
+        return 3.0
+    from scipy import stats
+
+    return float(stats.t.ppf(1 - 0.0027 / 2, replicas - 1))
+
+
+def level_text(replicas=None) -> str:
+    k = sigma_level(replicas)
+    return "3 sigma" if replicas is None or replicas < 2 else f"{k:.3g} sigma (3-sigma level, Student t, R = {replicas})"
+
+
+def hypot3(err, model=0.0, replicas=None):
+    """The 3-sigma level of ``err`` combined in quadrature with a model accuracy (NaN sigma counts as 0)."""
     err = 0.0 if err is None or not math.isfinite(err) else err
-    return math.hypot(3.0 * err, model)
+    return math.hypot(sigma_level(replicas) * err, model)
 
 
 def finite_times(ds):

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .common import Check, finite_times, hypot3, not_applicable, scene, verdict
+from .common import Check, finite_times, hypot3, level_text, not_applicable, scene, verdict
 
 SCENE_ACCURACY = 0.03  # kinetic theory of D(t) = T tau_v / m: Enskog chi and first Sonine order (haff-law)
 
@@ -110,11 +110,12 @@ def check_sbm_vs_edmd(edmd, sbm_ds) -> list[Check]:
         how = "Eq. 6 / exact SBM MSD at the SBM's tau0, tau_v(0), D0 (equal to O(1/beta))"
     else:
         predicted, how = 1.0, "the same D(t) gives the same long-time MSD"
-    tol = hypot3(err, SCENE_ACCURACY * predicted)
+    R = min(len(R2e), len(R2s))
+    tol = hypot3(err, SCENE_ACCURACY * predicted, R)
     out.append(Check("sbm-vs-edmd", verdict(abs(r - predicted) <= tol), expected=predicted, measured=r,
                      error=err, tolerance=tol,
-                     reason=(f"<R^2>_EDMD / <R^2>_SBM at t = {t_c:.3g} against {how}; tolerance 3 sigma over "
-                             f"replicas (+) 3 % kinetic-theory accuracy of the SBM's D(t){tv_note}")))
+                     reason=(f"<R^2>_EDMD / <R^2>_SBM at t = {t_c:.3g} against {how}; tolerance {level_text(R)} "
+                             f"over replicas (+) 3 % kinetic-theory accuracy of the SBM's D(t){tv_note}")))
     name = "sbm-vs-edmd-tamsd"
     if "tamsd" not in edmd or "tamsd" not in sbm_ds:
         out.append(not_applicable(name, "needs the time-averaged MSD in both datasets"))
@@ -141,7 +142,7 @@ def check_sbm_vs_edmd(edmd, sbm_ds) -> list[Check]:
         a, ea = float(edmd.tamsd.values[ie, j]), float(edmd.tamsd_sem.values[ie, j])
         b, eb = float(sbm_ds.tamsd.values[isb, js]), float(sbm_ds.tamsd_sem.values[isb, js])
         r, err = a / b, abs(a / b) * math.hypot(ea / a, eb / b)
-    tol = hypot3(err, SCENE_ACCURACY * predicted)
+    tol = hypot3(err, SCENE_ACCURACY * predicted, R)
     if abs(predicted - 1) <= tol:
         out.append(not_applicable(name, f"Xi predicts a ratio {predicted:.4g}, within the tolerance {tol:.2g} "
                                         "of 1: the difference is not resolved"))
@@ -150,6 +151,6 @@ def check_sbm_vs_edmd(edmd, sbm_ds) -> list[Check]:
                      tolerance=tol,
                      reason=(f"<delta^2>_EDMD / <delta^2>_SBM at Delta = {lag:.3g}, t = {t_len:.3g} against "
                              "(S4 + Xi) / SBM exact TAMSD with the SBM's tau0, tau_v(0), D0 (Xi < 0: the gas's "
-                             "ballistic correlations lower its time-averaged MSD); tolerance 3 sigma (+) 3 % "
+                             f"ballistic correlations lower its time-averaged MSD); tolerance {level_text(R)} (+) 3 % "
                              f"kinetic-theory accuracy{tv_note}")))
     return out

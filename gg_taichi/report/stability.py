@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from .common import Check, finite_times, hypot3, is_elastic, not_applicable, verdict
+from .common import Check, finite_times, hypot3, is_elastic, level_text, not_applicable, verdict
 
 PHI_FREEZING = 0.494  # hard-sphere fluid branch ends (freezing); above: coexistence, crystal, glass
 ULPS_OVERLAP = 16     # a gap computed from positions of magnitude ~L is exact to a few ulp(L)
@@ -78,11 +78,16 @@ def check_momentum(ds, spec) -> Check:
     v_th = np.sqrt(T / m)
     eps = machine_epsilon(ds)
     with np.errstate(divide="ignore", invalid="ignore"):
-        rel = P / v_th
+        # |P|/N against the thermal speed: an engine starts from P = 0 and may remove a round-off drift later
+        # (a Galilean shift); a start with P != 0 (N = 1: the momentum is the particle's velocity) is judged by
+        # the change of |P|/N since t = 0 instead (a lower bound of |P(t) - P(0)|/N)
+        rel = np.minimum(P, np.abs(P - P[:, :1])) / v_th
         # each collision adds equal and opposite impulses: rounding of the pair's velocity updates, a random
         # walk of eps |v| over K collisions (plus the initial zeroing over N particles), made at the early,
-        # faster speeds and judged against today's thermal speed: eps sqrt(K + N) / N sqrt(T0/T); x 100
-        tol = 100 * eps * np.sqrt(K + N) / N * np.sqrt(T[:, :1] / T)
+        # faster speeds and judged against today's thermal speed: eps sqrt(K + N) / N sqrt(T0/T); x 100.
+        # Kept within [1e4, 1e6] ulp: an engine may remove a drift above 1e4 ulp by a Galilean shift (deep
+        # cooling), and beyond 1e6 ulp (f64 ~2e-10) the drift is no longer small against the thermal motion.
+        tol = np.clip(100 * eps * np.sqrt(K + N) / N * np.sqrt(T[:, :1] / T), 1e4 * eps, 1e6 * eps)
     ok = np.isfinite(rel)
     if not ok.any():
         return not_applicable(name, "no finite momentum sample")
@@ -90,11 +95,13 @@ def check_momentum(ds, spec) -> Check:
     r, j = np.unravel_index(int(np.argmax(excess)), rel.shape)
     return Check(name, verdict(bool(np.all(rel[ok] <= tol[ok]))), expected=0.0, measured=float(rel[r, j]),
                  tolerance=float(tol[r, j]),
-                 reason=(f"|sum_i v_i| / N over the thermal speed sqrt(T/m) at every sample; worst: replica {r}, "
+                 reason=(f"|sum_i v_i| / N (or its change since t = 0, for a start with P != 0 such as N = 1) over "
+                         f"the thermal speed sqrt(T/m) at every sample; worst: replica {r}, "
                          f"t = {float(ds.time.values[j]):.4g} after {int(K[r, j])} collisions; tolerance "
-                         f"100 eps sqrt(K + N)/N sqrt(T0/T) with eps = {eps:.2g} "
+                         f"100 eps sqrt(K + N)/N sqrt(T0/T) within [1e4, 1e6] eps, eps = {eps:.2g} "
                          f"({ds.attrs.get('precision', 'f64')}): rounding of the impulses as a random walk, "
-                         "relative to the cooled thermal speed"))
+                         "relative to the cooled thermal speed; at least the 1e4 ulp an engine may leave before "
+                         "removing a drift, at most 1e6 ulp"))
 
 
 def check_energy(ds, spec) -> Check:
@@ -153,12 +160,13 @@ def check_pressure(ds, spec) -> Check:
     err = float(per.std(ddof=1) / math.sqrt(len(per))) if len(per) > 1 else float("nan")
     z_cs = float(carnahan_starling_z(phi))
     acc = carnahan_starling_accuracy(phi)
-    tol = hypot3(err, acc * z_cs)
+    tol = hypot3(err, acc * z_cs, len(per))
     note = "" if len(per) > 1 else " (one replica: no statistical error, CS accuracy only)"
     return Check(name, verdict(abs(mean - z_cs) <= tol), expected=z_cs, measured=mean, error=err, tolerance=tol,
                  reason=(f"Z = PV/(N T) from the collision virial, time average over t in [{start[sel][0]:.3g}, "
                          f"{t[k - 1]:.3g}] (second half), mean over {len(per)} replicas, against Carnahan-Starling "
-                         f"(1 + phi + phi^2 - phi^3)/(1 - phi)^3 at phi = {phi:.4f}; tolerance 3 sigma over replicas"
+                         f"(1 + phi + phi^2 - phi^3)/(1 - phi)^3 at phi = {phi:.4f}; tolerance {level_text(len(per))} over "
+                         "replicas"
                          f" (+) {100 * acc:.2g} % (CS against hard-sphere MD: ~0.5 % up to phi 0.3, 1-2 % near "
                          f"freezing){note}"))
 
@@ -173,10 +181,19 @@ def check_completed(ds, spec) -> Check:
         return Check("run-completed", "pass", expected="complete", measured=t_end,
                      reason=f"the run reached t_end = {t_end:.4g} (attribute complete = true)")
     collapse = "collapse" in why.lower() or "event rate" in why.lower() or "stalled" in why.lower()
-    name = "collapse-detected" if collapse else "run-completed"
-    return Check(name, "fail", expected=f"t_end = {t_end:.4g}", measured=t_stop,
-                 reason=(f"the run stopped early at t = {t_stop:.4g} (last finite sample): "
-                         f"{why or 'no reason recorded'}; checks use the samples before the stop only"))
+    if not collapse:
+        return Check("run-completed", "fail", expected=f"t_end = {t_end:.4g}", measured=t_stop,
+                     reason=(f"the run stopped early at t = {t_stop:.4g} (last finite sample): "
+                             f"{why or 'no reason recorded'}; checks use the samples before the stop only"))
+    # a detected collapse is the engine doing its job (exit 3, dataset kept): it passes if the stop is
+    # clean -- every sample up to the stop finite, none after it
+    T = ds.temperature.values
+    clean = k >= 0 and bool(np.all(np.isfinite(T[:, :k + 1]))) and not np.any(np.isfinite(T[:, k + 1:]))
+    return Check("collapse-detected", verdict(clean), expected="a clean stop, samples kept up to it",
+                 measured=t_stop,
+                 reason=(f"the run stopped early at t = {t_stop:.4g} (last finite sample) for a physical reason: "
+                         f"{why}; {'samples up to the stop kept, none after it' if clean else 'samples after the stop or gaps before it: not a clean stop'}"
+                         "; the other checks use the samples before the stop only"))
 
 
 def stability_checks(ds, spec) -> list[Check]:

@@ -165,8 +165,9 @@ backend: {{arch: cpu, precision: {precision}}}
 
 def elastic_dataset(*, phi=0.3, N=500, R=4, Z_factor=1.0, min_gap=1e-14, momentum_rel=1e-16, T_drift=0.0,
                     precision="f64", complete=True, reason="", seed=0):
-    """eps = 1 with the invariants of output.invariants: gap, momentum, compressibility (Carnahan-Starling
-    with 0.3 % replica scatter, times ``Z_factor``), and a constant T (plus ``T_drift`` relative at the end)."""
+    """eps = 1 with the invariants of output.invariants: gap, momentum (a drift reaching ``momentum_rel`` of the
+    thermal speed at the end), compressibility (Carnahan-Starling with 0.3 % replica scatter, times ``Z_factor``),
+    and a constant T (plus ``T_drift`` relative at the end)."""
     from gg_taichi.report.stability import carnahan_starling_z
 
     rng = np.random.default_rng(seed)
@@ -182,7 +183,8 @@ def elastic_dataset(*, phi=0.3, N=500, R=4, Z_factor=1.0, min_gap=1e-14, momentu
             "msd": (("replica", "time"), np.outer(np.ones(R), 3 * t ** 2 / (1 + t))),
             "n_collisions": (("replica", "time"), K),
             "min_gap": (("replica", "time"), np.full((R, t.size), min_gap)),
-            "momentum": (("replica", "time"), np.full((R, t.size), momentum_rel) * np.sqrt(T)),
+            # a drift growing from P = 0: |P|/N = momentum_rel sqrt(T/m) t / t_end
+            "momentum": (("replica", "time"), momentum_rel * np.sqrt(T) * t / t[-1]),
             "compressibility": (("replica", "time"), Z)}
     attrs = dict(ATTRS, spec=spec.to_yaml(), precision=precision, complete="true" if complete else "false",
                  incomplete_reason=reason)

@@ -107,3 +107,20 @@ def test_generic_study_and_bench_render_with_the_default_marked(tmp_path):
     assert "Speed against error" in page and "Performance" in page and "ensemble64-2threads" in page
     assert page.count("data:image/png;base64,") == 4  # study + 3 bench figures
     assert json.loads((tmp_path / "speed.json").read_text())["bench"] == [str(bench)]
+
+
+def test_cli_bench_option_and_bad_bench_json(tmp_path, capsys):
+    from gg_taichi import cli
+
+    st = tmp_path / "study.nc"
+    study_dataset(default="variable").to_netcdf(st)
+    bench = tmp_path / "bench.json"
+    bench.write_text(json.dumps(BENCH))
+    assert cli.main(["report", str(st), "-o", str(tmp_path / "p.html"), "--bench", str(bench), "--strict"]) == 0
+    assert "id='performance'" in (tmp_path / "p.html").read_text()
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"results": "not a list"}))
+    capsys.readouterr()
+    assert cli.main(["report", str(st), "-o", str(tmp_path / "q.html"), "--bench", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not a benchmark JSON" in err and not (tmp_path / "q.html").exists()

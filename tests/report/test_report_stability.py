@@ -57,11 +57,15 @@ def test_pressure_not_applicable_past_freezing_and_tolerance_grows_towards_it():
 def test_incomplete_run_is_reported_not_silent():
     v = verdicts(elastic_dataset(complete=False, reason="replica 0: 1e9 events per particle per unit time "
                                                          "(inelastic collapse); regularise"))
-    c = v["collapse-detected"]
-    assert c.verdict == "fail" and "collapse" in c.reason and "stopped early" in c.reason
+    c = v["collapse-detected"]  # detected and stopped cleanly: the engine did its job (exit 3)
+    assert c.verdict == "pass" and "collapse" in c.reason and "stopped early" in c.reason, c
     assert "run-completed" not in v
     # the invariants are judged on the samples before the stop
     assert v["energy-conserved"].verdict == "pass" and v["no-overlap"].verdict == "pass"
+    # marked incomplete for a collapse, yet samples after the stop: not a clean stop
+    ds = elastic_dataset(complete=False, reason="inelastic collapse")
+    ds["temperature"][:, -1] = 1.0
+    assert verdicts(ds)["collapse-detected"].verdict == "fail"
     v = verdicts(elastic_dataset(complete=False, reason=""))
     assert v["run-completed"].verdict == "fail" and "no reason recorded" in v["run-completed"].reason
 
@@ -75,24 +79,36 @@ def test_haff_local_tau0_passes_on_haff_and_fails_on_another_exponent():
     assert verdicts(ds)["haff-local-tau0"].verdict == "not applicable"
 
 
-HARD_CASE = Path(__file__).resolve().parents[2] / "experiments" / "hard-cases" / "dense-lattice-0.45.yaml"
+HARD_CASES = Path(__file__).resolve().parents[2] / "experiments" / "hard-cases"
 
 
-@pytest.mark.skipif(not HARD_CASE.exists(), reason="the hard-case spec is not in this checkout")
-def test_real_dense_elastic_run_passes_the_stability_checks(tmp_path):
-    """The engine itself, phi = 0.45 from a lattice (shortened): invariants and Carnahan-Starling."""
+def run_hard_case(name, tmp_path, **sampling):
     import yaml
 
     from gg_taichi import harness, specs
-
-    data = yaml.safe_load(HARD_CASE.read_text())
-    data["sampling"].update(t_end=20.0, log_samples=25)
-    out = tmp_path / "dense.nc"
-    harness.run_spec(specs.parse_spec(data), out, progress=False, log=lambda m: None)
     from gg_taichi.report import load
 
-    v = verdicts(load(out))
+    path = HARD_CASES / f"{name}.yaml"
+    if not path.exists():
+        pytest.skip(f"the hard-case spec {name} is not in this checkout")
+    data = yaml.safe_load(path.read_text())
+    data["sampling"].update(sampling)
+    out = tmp_path / f"{name}.nc"
+    harness.run_spec(specs.parse_spec(data), out, progress=False, log=lambda m: None)
+    return verdicts(load(out))
+
+
+def test_real_dense_elastic_run_passes_the_stability_checks(tmp_path):
+    """The engine itself, phi = 0.45 from a lattice (shortened): invariants and Carnahan-Starling."""
+    v = run_hard_case("dense-lattice-0.45", tmp_path, t_end=20.0, log_samples=25)
     for name in ("run-completed", "no-overlap", "momentum-conserved", "energy-conserved",
                  "pressure-carnahan-starling"):
         assert v[name].verdict == "pass", v[name]
     assert "haff-law" not in v  # the elastic scene does not ask for Haff's law
+
+
+def test_real_deep_cooling_keeps_its_momentum_and_local_tau0(tmp_path):
+    """T falls to 1e-40 T0: momentum small against the thermal speed, tau0 local within 5 % all the way."""
+    v = run_hard_case("deep-cooling", tmp_path)
+    for name in ("run-completed", "no-overlap", "momentum-conserved", "haff-law", "haff-local-tau0"):
+        assert v[name].verdict == "pass", v[name]
