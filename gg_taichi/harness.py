@@ -7,6 +7,7 @@ code version is reused unless ``force``.
 """
 
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -25,17 +26,48 @@ def default_output(spec, out_dir="data") -> Path:
 
 
 def check_writable(path: Path) -> None:
+    """Refuse (SpecError, one line) a dataset path that cannot be written, creating nothing.
+
+    The path must not be a folder or an existing file other than a gg-taichi dataset, and
+    the nearest existing folder above it must take a new file (probed with an empty file,
+    removed at once: root bypasses permission bits, so the probe is the real test).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise specs.SpecError(f"{path}: is a folder; give a dataset file path, e.g. -o {path / 'run.nc'}")
     folder = path.parent if str(path.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise specs.SpecError(f"{path}: cannot create the folder ({exc.strerror}); choose another -o path") from None
-    probe = folder / f".gg-taichi-probe-{id(path)}"
+    existing = next(p for p in (folder, *folder.parents, Path(".")) if p.exists() or p.is_symlink())
+    if not existing.is_dir():
+        raise specs.SpecError(f"{path}: {existing} is a file, not a folder; choose another -o path")
+    probe = existing / f".gg-taichi-probe-{os.getpid()}"
     try:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
-        raise specs.SpecError(f"{path}: the folder is not writable ({exc.strerror}); choose another -o path") from None
+        raise specs.SpecError(f"{path}: the folder {existing} is not writable ({exc.strerror}); "
+                              "choose another -o path") from None
+    if path.exists() and not _is_dataset(path):
+        raise specs.SpecError(f"{path}: exists and is not a gg-taichi dataset; remove it or choose "
+                              "another -o path (a run never overwrites other files)")
+
+
+def _make_folder(path: Path) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise specs.SpecError(f"{path}: cannot create the folder {path.parent} ({exc.strerror}); "
+                              "choose another -o path") from None
+
+
+def _is_dataset(path: Path) -> bool:
+    """A netCDF file with gg-taichi's spec_hash attribute (complete or not)."""
+    import netCDF4
+
+    try:
+        with netCDF4.Dataset(path) as nc:
+            return hasattr(nc, "spec_hash")
+    except OSError:
+        return False
 
 
 class _Progress:
@@ -87,6 +119,9 @@ def run_one(spec, out: Path, *, arch=None, force=False, client=None, progress=Tr
     if out.exists() and not force and datasets.dataset_matches(out, h):
         return out, False
     check_writable(out)
+    if client is None:  # a backend that cannot start (arch, f64) fails before any file exists
+        runner.ensure_backend(spec, arch)
+    _make_folder(out)
     _remove_stale_temporaries(out)
     yaml_text = spec.to_yaml()
     t_log = specs.log_times(spec)
@@ -172,6 +207,8 @@ def run_spec(spec, out=None, *, out_dir="data", arch=None, force=False, schedule
 
         client = Client(scheduler, timeout="30s")
     try:
+        if len(runs) > 1:  # the combined dataset's path too, before any point runs
+            check_writable(Path(out) if out else default_output(spec, out_dir))
         paths = []
         for run in runs:
             target = Path(out) if (out and len(runs) == 1) else (
@@ -208,9 +245,13 @@ def combine(paths, runs, sweep, out: Path) -> Path:
         ds = ds.assign_coords({key.replace(".", "_"): ("run", np.array(vals))})
     ds.attrs["sweep"] = ", ".join(sweep)
     ds.attrs["runs"] = ", ".join(str(p) for p in paths)
-    tmp = out.with_name(f".{out.name}.tmp")
-    ds.to_netcdf(tmp)
-    tmp.replace(out)
+    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")  # the stale-temporary sweep knows this name
+    try:
+        ds.to_netcdf(tmp)
+        tmp.replace(out)
+    except BaseException:  # interrupted or failed: no half-written combined dataset stays behind
+        tmp.unlink(missing_ok=True)
+        raise
     return out
 
 
