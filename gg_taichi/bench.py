@@ -101,25 +101,30 @@ def _measure(name: str, repeats: int, cell_factor: float) -> dict:
         span = target / (n / 2 / tau_c)
         if eps < 1.0:
             span = min(span, 2.0 * 31.8)
-        wall = 0.0
+        wall = cpu = 0.0
         coll = cross = sub = 0
         while wall < MIN_WALL_S:
             eng.initialize(1.0, "random", seed=1 + rep + 1000 * sub)
             s0 = eng.snapshot(0.0)
-            w0 = time.perf_counter()
+            w0, c0 = time.perf_counter(), time.process_time()
             eng.advance(span)
             wall += time.perf_counter() - w0
+            cpu += time.process_time() - c0
             s1 = eng.snapshot(span)
             coll += int((s1.n_collisions - s0.n_collisions).sum())
             cross += int((s1.n_crossings - s0.n_crossings).sum())
             sub += 1
-        runs.append(dict(wall_s=wall, sub_runs=sub, collisions=coll, crossings=cross,
-                         collisions_per_s=coll / wall, events_per_s=(coll + cross) / wall))
-    med = {k: statistics.median(r[k] for r in runs) for k in ("collisions_per_s", "events_per_s")}
+        runs.append(dict(wall_s=wall, cpu_s=cpu, sub_runs=sub, collisions=coll, crossings=cross,
+                         collisions_per_s=coll / wall, events_per_s=(coll + cross) / wall,
+                         collisions_per_cpu_s=coll / cpu))
+    med = {k: statistics.median(r[k] for r in runs)
+           for k in ("collisions_per_s", "events_per_s", "collisions_per_cpu_s")}
     return dict(case=name, n_particles=n, restitution=eps, replicas=replicas, threads=threads,
                 cells_per_side=eng.grid.cells_per_side, cell_factor=cell_factor,
                 bytes_per_particle=eng.bytes_per_particle, compile_s=compile_s,
                 collisions_per_s=med["collisions_per_s"], events_per_s=med["events_per_s"],
+                # process CPU time (all threads): robust when other jobs share the cores
+                collisions_per_cpu_s=med["collisions_per_cpu_s"],
                 collisions_per_s_min=min(r["collisions_per_s"] for r in runs),
                 collisions_per_s_max=max(r["collisions_per_s"] for r in runs),
                 crossings_per_collision=sum(r["crossings"] for r in runs) / max(1, sum(r["collisions"] for r in runs)),
@@ -167,13 +172,14 @@ def table(doc: dict) -> str:
              f"{doc['compile_warm_s']:.2f} s (includes initial placement and first prediction)",
              "",
              f"{'case':22} {'N':>8} {'R':>3} {'thr':>3} {'coll/s':>10} {'(min-max)':>21} "
-             f"{'events/s':>10} {'cross/coll':>10} {'ns/coll':>8} {'B/part':>7}"]
+             f"{'events/s':>10} {'cross/coll':>10} {'ns/coll':>8} {'B/part':>7} {'coll/cpu-s':>10}"]
     for r in doc["results"]:
         lines.append(
             f"{r['case']:22} {r['n_particles']:>8} {r['replicas']:>3} {r['threads']:>3} "
             f"{r['collisions_per_s']:>10.3g} ({r['collisions_per_s_min']:>9.3g}-{r['collisions_per_s_max']:<9.3g}) "
             f"{r['events_per_s']:>10.3g} {r['crossings_per_collision']:>10.2f} "
-            f"{r['ns_per_collision']:>8.0f} {r['bytes_per_particle']:>7.0f}")
+            f"{r['ns_per_collision']:>8.0f} {r['bytes_per_particle']:>7.0f} "
+            f"{r.get('collisions_per_cpu_s', float('nan')):>10.3g}")
     if doc.get("sbm"):
         lines.append("")
         lines.append("SBM (paper Eq. 8), 10^6 walkers, f64, 2 threads: particle-steps/s (min-max)")
