@@ -79,6 +79,9 @@ def check_haff_local(ds, spec, kp, hom) -> Check:
     if fw[1] < 10 * kp.tau0:
         return not_applicable(name, f"no Haff fit to compare with: needs the HCS up to 10 tau0 = {10 * kp.tau0:.3g}")
     fit = fit_haff(t, T, t_min=fw[0], t_max=fw[1])
+    if not fit["tau0"] > 0:  # e.g. N = 2: the pair stops colliding, T levels off; no cooling law to test
+        return not_applicable(name, f"no Haff cooling to compare with: tau0 fitted over [{fit.window[0]:.3g}, "
+                                    f"{fit.window[1]:.3g}] is {fit['tau0']:.3g} (not positive)")
     t_min, t_max = 2 * kp.tau_c0, hom.limit(float(t[-1]))
     m = (t >= t_min) & (t <= t_max)
     tt, TT = t[m], T[:, m]
