@@ -172,7 +172,12 @@ def results(tmp_path_factory):
             case = queue.pop(0)
             pending.append((case[0], *_launch(root, case)))
         name, proc, state = pending.pop(0)
-        stdout, stderr = proc.communicate(timeout=120)
+        try:
+            stdout, stderr = proc.communicate(timeout=120)
+        except subprocess.TimeoutExpired:  # this case fails alone; the process does not outlive the test
+            proc.kill()
+            stdout, stderr = proc.communicate()
+            stderr += "\n(killed: still running after 120 s)"
         done[name] = (proc.returncode, stdout, stderr, state)
     return done
 
