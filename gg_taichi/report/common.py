@@ -132,7 +132,7 @@ def sigma_level(replicas=None) -> float:
     """The multiple of a standard error that covers 99.73 % (the "3 sigma" level).
 
     An error estimated from R replicas (standard error, jackknife) has R - 1 degrees of freedom, so the
-    level is the Student-t quantile (10.2 for R = 4, 3.3 for R = 64); 3 for errors of other origin.
+    level is the Student-t quantile (9.2 for R = 4, 3.1 for R = 64); 3 for errors of other origin.
     """
     if replicas is None or replicas < 2:
         return 3.0

@@ -67,12 +67,14 @@ def fig_temperature(ds, spec, kp, vp):
     if kp is not None:
         tau0, law = kp.tau0, theory.haff_temperature(t, T0, kp.tau0)
         a.plot(t, law, "r-", label=rf"Haff, Eq. 1 ($\tau_0$ = {kp.tau0:.3g}, kinetic theory)")
-        a.plot(t, T0 * (t / kp.tau0) ** (-5.0 / 3.0), "c:", lw=1, label=r"$t^{-5/3}$ (viscoelastic law, reference)")
+        tl = t[t >= kp.tau0]  # long-time laws: drawn for t >= tau0
+        a.plot(tl, T0 * (tl / kp.tau0) ** (-5.0 / 3.0), "c:", lw=1, label=r"$t^{-5/3}$ (viscoelastic law, reference)")
         what = "Haff's law"
     elif vp is not None:
         tau0, law = vp.tau0, theory.viscoelastic_temperature(t, T0, vp.tau0)
         a.plot(t, law, "r-", label=rf"$T_0(1+t/\tau_0)^{{-5/3}}$ ($\tau_0$ = {vp.tau0:.3g}, leading order in $c_1$)")
-        a.plot(t, T0 * (t / vp.tau0) ** -2.0, "c:", lw=1, label=r"$t^{-2}$ (Haff's long-time law, reference)")
+        tl = t[t >= vp.tau0]
+        a.plot(tl, T0 * (tl / vp.tau0) ** -2.0, "c:", lw=1, label=r"$t^{-2}$ (Haff's long-time law, reference)")
         what = "the viscoelastic t^(-5/3) law"
     else:
         a.axhline(T0, color="r", label=r"$T_0$ (elastic: constant)")

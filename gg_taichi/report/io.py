@@ -5,6 +5,7 @@ Inputs of ``gg-taichi report``:
 * a gg_taichi dataset (netCDF with a ``spec`` attribute and ``temperature``),
 * a study dataset (netCDF with a ``study`` attribute, variables ``err_*`` /
   ``floor_*`` against a cost ``wall_s``; see :mod:`gg_taichi.studies`),
+* a sweep's combined dataset (attributes ``sweep`` and ``runs``): its runs are reported,
 * a benchmark JSON written by ``make bench`` (:mod:`gg_taichi.bench`: keys
   ``results`` (EDMD cases) and ``sbm``), which adds the performance page.
 
@@ -46,6 +47,9 @@ def load(path):
     except Exception as exc:  # noqa: BLE001 - any reader failure means "not a dataset"
         raise ReportError(f"{p}: not a netCDF dataset ({type(exc).__name__}); "
                           "give a file written by gg-taichi run") from None
+    if "spec" not in ds.attrs and ds.attrs.get("sweep") and ds.attrs.get("runs"):
+        runs = [r.strip() for r in str(ds.attrs["runs"]).split(",") if r.strip()]
+        raise SweepDataset(p, runs)
     if is_study(ds):
         if "wall_s" not in ds or not any(str(v).startswith("err_") for v in ds.data_vars):
             raise ReportError(f"{p}: study dataset without err_* variables or a wall_s cost; "
@@ -62,6 +66,30 @@ def load(path):
         raise ReportError(f"{p}: its spec attribute does not parse ({first}); "
                           "rerun it with this gg_taichi version") from None
     return ds
+
+
+class SweepDataset(ReportError):
+    """A sweep's combined dataset (``harness.combine``): :func:`expand_sweeps` reports its runs instead."""
+
+    def __init__(self, path, runs):
+        super().__init__(f"{path}: a combined sweep dataset; report its runs: {', '.join(map(str, runs))}")
+        self.path, self.runs = Path(path), [Path(r) for r in runs]
+
+
+def expand_sweeps(paths) -> list[Path]:
+    """``paths`` with every combined sweep dataset replaced by its per-run datasets (attribute ``runs``)."""
+    out = []
+    for p in paths:
+        try:
+            load(p)
+            out.append(Path(p))
+        except SweepDataset as sw:
+            missing = [r for r in sw.runs if not r.exists()]
+            if missing:
+                raise ReportError(f"{sw.path}: a combined sweep dataset whose run {missing[0]} is missing; "
+                                  "rerun the sweep or report the runs' datasets") from None
+            out += sw.runs
+    return out
 
 
 def is_bench_json(path) -> bool:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .checks import edmd_checks, run_checks
 from .common import scene
-from .io import atomic_write, is_bench_json, is_study, load, load_bench, sha256, update_index
+from .io import atomic_write, expand_sweeps, is_bench_json, is_study, load, load_bench, sha256, update_index
 
 STABILITY = {"run-completed", "collapse-detected", "no-overlap", "momentum-conserved", "energy-conserved",
              "pressure-carnahan-starling", "hcs-homogeneous"}
@@ -176,7 +176,7 @@ def write_report(paths, out, json_out=None, bench=None) -> tuple[Path, str]:
     """Report on the datasets (and benchmark JSONs) at ``paths`` into ``out``; update the index beside it."""
     paths = list(paths)
     bench_paths = [p for p in paths if is_bench_json(p)] + ([bench] if bench else [])
-    data_paths = [p for p in paths if not is_bench_json(p)]
+    data_paths = expand_sweeps([p for p in paths if not is_bench_json(p)])
     benches = [(load_bench(p), Path(p)) for p in bench_paths]
     datasets = [load(p) for p in data_paths]
     names = [Path(p).stem for p in data_paths]

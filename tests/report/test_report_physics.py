@@ -124,3 +124,22 @@ def test_cli_bench_option_and_bad_bench_json(tmp_path, capsys):
     assert cli.main(["report", str(st), "-o", str(tmp_path / "q.html"), "--bench", str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "not a benchmark JSON" in err and not (tmp_path / "q.html").exists()
+
+
+def test_a_combined_sweep_dataset_reports_its_runs(tmp_path):
+    import xarray as xr
+
+    runs = []
+    for eps in (0.8, 0.9):
+        ds, _ = haff_dataset(eps=eps, tamsd=False)
+        runs.append(tmp_path / f"sweep--eps{eps}.nc")
+        ds.to_netcdf(runs[-1])
+    combined = xr.Dataset({"temperature": (("run", "time"), [[1.0], [1.0]])},
+                          attrs={"sweep": "restitution.value", "runs": ", ".join(str(r) for r in runs)})
+    combined.to_netcdf(tmp_path / "sweep.nc")
+    out, _ = report.write_report([tmp_path / "sweep.nc"], tmp_path / "sweep.html", tmp_path / "sweep.json")
+    assert [d["dataset"] for d in json.loads((tmp_path / "sweep.json").read_text())["datasets"]] == [
+        "sweep--eps0.8", "sweep--eps0.9"]
+    runs[1].unlink()
+    with pytest.raises(report.ReportError, match="missing"):
+        report.write_report([tmp_path / "sweep.nc"], tmp_path / "sweep2.html")

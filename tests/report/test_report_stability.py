@@ -1,7 +1,5 @@
 """Stability checks of hard cases on synthetic datasets: each broken invariant fails its own check."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from report_synthetic import elastic_dataset, haff_dataset
@@ -79,36 +77,7 @@ def test_haff_local_tau0_passes_on_haff_and_fails_on_another_exponent():
     assert verdicts(ds)["haff-local-tau0"].verdict == "not applicable"
 
 
-HARD_CASES = Path(__file__).resolve().parents[2] / "experiments" / "hard-cases"
 
-
-def run_hard_case(name, tmp_path, **sampling):
-    import yaml
-
-    from gg_taichi import harness, specs
-    from gg_taichi.report import load
-
-    path = HARD_CASES / f"{name}.yaml"
-    if not path.exists():
-        pytest.skip(f"the hard-case spec {name} is not in this checkout")
-    data = yaml.safe_load(path.read_text())
-    data["sampling"].update(sampling)
-    out = tmp_path / f"{name}.nc"
-    harness.run_spec(specs.parse_spec(data), out, progress=False, log=lambda m: None)
-    return verdicts(load(out))
-
-
-def test_real_dense_elastic_run_passes_the_stability_checks(tmp_path):
-    """The engine itself, phi = 0.45 from a lattice (shortened): invariants and Carnahan-Starling."""
-    v = run_hard_case("dense-lattice-0.45", tmp_path, t_end=20.0, log_samples=25)
-    for name in ("run-completed", "no-overlap", "momentum-conserved", "energy-conserved",
-                 "pressure-carnahan-starling"):
-        assert v[name].verdict == "pass", v[name]
-    assert "haff-law" not in v  # the elastic scene does not ask for Haff's law
-
-
-def test_real_deep_cooling_keeps_its_momentum_and_local_tau0(tmp_path):
-    """T falls to 1e-40 T0: momentum small against the thermal speed, tau0 local within 5 % all the way."""
-    v = run_hard_case("deep-cooling", tmp_path)
-    for name in ("run-completed", "no-overlap", "momentum-conserved", "haff-law", "haff-local-tau0"):
-        assert v[name].verdict == "pass", v[name]
+# The real hard cases (experiments/hard-cases/*.yaml, run by the engine) are judged by these checks in
+# tests/test_hard_case_specs.py: every case must pass the checks it exists for (dense-lattice-0.45:
+# Carnahan-Starling; deep-cooling: momentum and haff-local-tau0; collapse-eps0.2: collapse-detected).
