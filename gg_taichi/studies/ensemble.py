@@ -125,6 +125,22 @@ def measure_point(run: specs.Spec, study: "Spec", source: str) -> dict:
                 length=float(tm.lengths[0]))
 
 
+def floor_scaling(floor, ensemble_size, replicas):
+    """(k, SE of k, c): the weighted OLS slope k of ln floor against ln(N R), and c = floor sqrt(N R).
+
+    Weights 2 (R - 1): the inverse variance of ln(jackknife SE) over R replicas.  The
+    amplitude c is floor x sqrt(N R) averaged (in logs) with the same weights.
+    """
+    x, y = np.log(np.asarray(ensemble_size, float)), np.log(np.asarray(floor, float))
+    w = 2.0 * (np.asarray(replicas, float) - 1.0)
+    ok = np.isfinite(y) & (w > 0)
+    x, y, w = x[ok], y[ok], w[ok]
+    xm = (w * x).sum() / w.sum()
+    sxx = (w * (x - xm) ** 2).sum()
+    k = (w * (x - xm) * (y - (w * y).sum() / w.sum())).sum() / sxx
+    return float(k), float(1 / np.sqrt(sxx)), float(np.exp(np.average(y + 0.5 * x, weights=w)))
+
+
 def leave_one_out(values, weights):
     """For each i, the weighted mean of the others."""
     v, w = np.asarray(values, float), np.asarray(weights, float)
@@ -196,6 +212,16 @@ def run(study: "Spec", scene: specs.Spec, out, log=print, source: str = "<study>
     }
     spec_yaml, spec_hash = canonical(study, scene)
     w0, w1 = rows[0]["lag_min"], rows[0]["lag_max"]
+    size, reps = [n * r for n, r in points], [r for _, r in points]
+    summary = []
+    for q, what in (("tau0", "relative"), ("tamsd_exponent", "absolute")):
+        floor = data[f"floor_{q}"][0]
+        if len(set(size)) >= 2:
+            k, sk, c = floor_scaling(floor, size, reps)
+            summary.append(f"floor_{q}: d ln floor / d ln(N R) = {k:.2f} +- {sk:.2f} (1/sqrt(N R): -0.5), "
+                           f"floor ~ {c:.3g} / sqrt(N R) ({what})")
+    summary = "; ".join(summary)
+    log(summary)
     return write_dataset(
         out, study=NAME, spec_yaml=spec_yaml, spec_hash=spec_hash,
         title=f"EDMD ensemble size: wall time against the error of tau0 and the TAMSD exponent ({study.title_name})",
@@ -211,4 +237,4 @@ def run(study: "Spec", scene: specs.Spec, out, log=print, source: str = "<study>
             "theory, which the EDMD gas misses by ~1.7 % at this density. Expect floor ~ 1/sqrt(N R). "
             "wall_s = sampling loop (compile excluded) + analysis."),
         default=default, labels=labels, coords=coords, data=data,
-        attrs={"tau0_theory": kp0.tau0, "tau_c0": kp0.tau_c0})
+        attrs={"tau0_theory": kp0.tau0, "tau_c0": kp0.tau_c0, "summary": summary})
