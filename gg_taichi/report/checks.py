@@ -102,9 +102,9 @@ def check_haff_local(ds, spec, kp, hom) -> Check:
                  error=float(err[worst]), tolerance=float(tol[worst] * fit["tau0"]),
                  reason=(f"tau0 from each pair of consecutive samples (dt / d sqrt(T0/T), Eq. 1) over t in "
                          f"[{tt[0]:.3g}, {tt[-1]:.3g}] ({len(loc)} intervals, T falls to "
-                         f"{TT[:, -1].mean() / T0:.2g} T0) against tau0 = {fit['tau0']:.4g} fitted over [{fit.window[0]:.3g}, "
-                         f"{fit.window[1]:.3g}] (theory {kp.tau0:.4g}); shown: the worst interval, t = {tt[worst]:.3g}; tolerance "
-                         f"5 % (+) {q:.3g} sigma of that interval (jackknife over {R} replicas; 3-sigma level "
+                         f"{TT[:, -1].mean() / T0:.2g} T0) against tau0 = {fit['tau0']:.4g} fitted over "
+                         f"[{fit.window[0]:.3g}, {fit.window[1]:.3g}] (theory {kp.tau0:.4g}); shown: the worst "
+                         f"interval, t = {tt[worst]:.3g}; tolerance 5 % (+) {q:.3g} sigma of that interval (jackknife over {R} replicas; 3-sigma level "
                          "Bonferroni-shared over the intervals, Student t)"))
 
 

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from .common import finite_times, is_viscoelastic, kinetic, mean_sem, scene, visco
+from .common import finite_times, kinetic, mean_sem, scene, visco
 
 DPI = 100
 

@@ -192,8 +192,10 @@ def check_completed(ds, spec) -> Check:
     return Check("collapse-detected", verdict(clean), expected="a clean stop, samples kept up to it",
                  measured=t_stop,
                  reason=(f"the run stopped early at t = {t_stop:.4g} (last finite sample) for a physical reason: "
-                         f"{why}; {'samples up to the stop kept, none after it' if clean else 'samples after the stop or gaps before it: not a clean stop'}"
-                         "; the other checks use the samples before the stop only"))
+                         f"{why}; "
+                         + ("samples up to the stop kept, none after it" if clean else
+                            "samples after the stop or gaps before it: not a clean stop")
+                         + "; the other checks use the samples before the stop only"))
 
 
 def stability_checks(ds, spec) -> list[Check]:
