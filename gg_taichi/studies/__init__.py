@@ -23,7 +23,7 @@ from .. import specs
 from .common import StudyError, StudySpec, check_output, read_yaml, resolve_scene, validate
 from .sbm import sbm_speed_error
 
-__all__ = ["STUDIES", "StudyError", "check_output", "load_study", "run_study_file", "sbm_speed_error"]
+__all__ = ["STUDIES", "StudyError", "StudySpec", "check_output", "load_study", "run_study_file", "sbm_speed_error"]
 
 
 #: study name -> module of this package defining ``Spec`` (the study spec model) and ``run``
