@@ -13,9 +13,15 @@ from gg_taichi.theory import kinetic_parameters
 SIGMA = 2.0  # sphere diameter (radius 1)
 
 
+_ENGINES = {}  # one compiled engine per configuration: set_state restarts it
+
+
 def pair(dx, dv, eps=1.0, L=40.0, record=8):
     """Two spheres at separation dx (3-vector) and relative velocity dv, centred in the box."""
-    eng = EDMD(Box(2, L), ConstantRestitution(eps), record_events=record)
+    key = (eps, L, record)
+    if key not in _ENGINES:
+        _ENGINES[key] = EDMD(Box(2, L), ConstantRestitution(eps), record_events=record)
+    eng = _ENGINES[key]
     c = np.full(3, L / 2)
     dx, dv = np.asarray(dx, float), np.asarray(dv, float)
     pos = np.array([[c + dx / 2, c - dx / 2]])
