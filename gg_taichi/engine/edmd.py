@@ -132,19 +132,6 @@ def _wrap(c, M):
     return c - k * M, k
 
 
-@ti.func
-def _face_offset(q, face):
-    """The q-th of the 9 cells newly adjacent after crossing ``face`` = 2 d + up."""
-    d = face // 2
-    a = q // 3 - 1
-    b = q % 3 - 1
-    o = ti.Vector([0, 0, 0])
-    o[d] = 1 if face % 2 == 1 else -1
-    o[(d + 1) % 3] = a
-    o[(d + 2) % 3] = b
-    return o
-
-
 @ti.data_oriented
 class EDMD:
     """Event-driven MD of R replicas of a :class:`Box` with a restitution law.
