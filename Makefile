@@ -50,9 +50,11 @@ hard-cases: $(STAMP)  ## every spec in experiments/hard-cases/ (exit 3, a detect
 	  rc=$$?; echo "hard case $$n: exit $$rc"; [ $$rc -eq 0 ] || [ $$rc -eq 3 ] || exit $$rc; done
 	$(CLI) report data/hard-cases/*.nc -o reports/hard-cases.html --json reports/hard-cases.json
 
-report: $(STAMP)  ## a report for every dataset in data/
+report: $(STAMP)  ## a report for every dataset in data/, and the performance page from make bench
 	@for f in data/*.nc; do n=$$(basename $$f .nc); \
 	  $(CLI) report $$f -o reports/$$n.html --json reports/$$n.json || exit 1; done
+	@if test -f bench-results/bench.json; then $(CLI) report bench-results/bench.json \
+	  -o reports/performance.html --json reports/performance.json; fi
 
 clean:
 	rm -rf build *.egg-info bench-results .pytest_cache .hypothesis

@@ -1,5 +1,6 @@
 # The SBM counterpart of Fig. 2 (paper Eq. 8, ultraslow case alpha = 0): D(t) and tau_v(t)
-# from kinetic theory of the fig2-constant-eps scene (tau0 = 31.8, tau_v0 = D0 = 2.86).
+# from kinetic theory of the fig2-constant-eps scene (tau0 = 31.8, tau_v0 = D0 = 3.53: the
+# Sonine tau_v(0) that the gas's velocity correlations support; tau_v: paper gives 2.86).
 # Same <R^2> as the gas; a time-averaged MSD without the gas's ballistic term Xi (Eq. S3).
 name: fig2-sbm
 model: sbm

@@ -45,8 +45,10 @@ class SbmLaw:
 def law_from_spec(sbm) -> SbmLaw:
     """The law of an ``sbm:`` block; ``from_edmd`` derives it from kinetic theory.
 
-    Constant eps: the Haff case, alpha = 0, tau0 from Haff's law (with a2), tau_v0 = 3 tau_c/2
-    and D0 = T0 tau_v0 / m as in the paper.  Viscoelastic: alpha = 1/6 (T ~ t^-5/3, D ~ t^-5/6)
+    Constant eps: the Haff case, alpha = 0, tau0 from Haff's law (with a2), D0 = T0 tau_v0 / m
+    as in the paper, with tau_v0 the kinetic-theory candidate ``sbm.tau_v`` (default
+    ``sonine``, 3 tau_c/2 x 4/(1+eps)^2: the one the EDMD gas's velocity correlations
+    support, beta = 8.44 +- 0.15 measured against 9.02; the paper's 3 tau_c/2 gives 11.1).  Viscoelastic: alpha = 1/6 (T ~ t^-5/3, D ~ t^-5/6)
     with the leading-order viscoelastic tau0.
     """
     if sbm.law == "ultraslow":
@@ -58,7 +60,8 @@ def law_from_spec(sbm) -> SbmLaw:
     sc = sbm.edmd
     s, r, i = sc.system, sc.restitution, sc.initial
     if r.law == "constant":
-        kp = kinetic_parameters(s.n_particles, s.box_length, s.radius, s.mass, i.temperature, r.value)
+        kp = kinetic_parameters(s.n_particles, s.box_length, s.radius, s.mass, i.temperature, r.value,
+                                tau_v_factor=sbm.tau_v or "sonine")
         return SbmLaw(kp.D0, kp.tau0, kp.tau_v0, 0.0)
     tau_c = collision_time(s.n_particles, s.box_length, s.radius, s.mass, i.temperature)
     tau_v0 = 1.5 * tau_c

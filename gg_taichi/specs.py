@@ -688,9 +688,27 @@ class Sbm(_Block):
     edmd: Optional[EdmdScene] = Field(
         None, description="EDMD scene (system/restitution/initial) for law: from_edmd"
     )
+    tau_v: Optional[
+        Annotated[
+            Literal["paper", "enskog-inelastic", "sonine"],
+            _choice("paper", "enskog-inelastic", "sonine"),
+        ]
+    ] = Field(
+        None,
+        description="law: from_edmd with constant eps: which kinetic-theory tau_v(0) the walkers"
+        " get (default sonine, 4/(1+eps)^2 x 3 tau_c/2: what the gas's velocity correlations support)",
+    )
 
     @model_validator(mode="after")
     def _law_keys(self) -> "Sbm":
+        if self.tau_v is not None and (
+            self.law != "from_edmd" or self.edmd is None or self.edmd.restitution.law != "constant"
+        ):
+            raise _fail(
+                "only used with law: from_edmd of a constant-eps scene (a viscoelastic scene"
+                " takes tau_v(0) = 3 tau_c/2); remove it",
+                "tau_v",
+            )
         if self.law == "from_edmd":
             if self.edmd is None:
                 raise _fail(
