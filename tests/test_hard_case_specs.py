@@ -67,3 +67,6 @@ def test_hard_case(name, tmp_path):
     assert not failed, failed
     for k in must_pass:
         assert k in checks and checks[k].verdict == "pass", (k, checks.get(k))
+    # and the page renders (figures of odd data: N = 1 has no gap, a collapse ends early)
+    page, verdict = report.write_report([out], tmp_path / f"{name}.html")
+    assert verdict == "pass" and page.stat().st_size > 10_000

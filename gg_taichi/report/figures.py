@@ -360,7 +360,8 @@ def fig_hcs(hom):
 def fig_stability(ds, spec):
     from .stability import carnahan_starling_z
 
-    panels = [v for v in ("min_gap", "momentum", "compressibility") if v in ds]
+    # a variable without one finite value (min_gap of N = 1) has nothing to draw on a log axis
+    panels = [v for v in ("min_gap", "momentum", "compressibility") if v in ds and np.isfinite(ds[v].values).any()]
     if not panels:
         return None
     fig, axes = new_figure(1, len(panels), figsize=(4.2 * len(panels), 3.6), squeeze=False)
