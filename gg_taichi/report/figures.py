@@ -358,6 +358,7 @@ def fig_hcs(hom):
 
 # ------------------------------------------------------------------ stability invariants
 def fig_stability(ds, spec):
+    from .common import is_elastic
     from .stability import carnahan_starling_z
 
     # a variable without one finite value (min_gap of N = 1) has nothing to draw on a log axis
@@ -383,9 +384,11 @@ def fig_stability(ds, spec):
 
             s = spec.system
             phi = float(volume_fraction(s.n_particles, s.box_length, s.radius))
-            ax.axhline(carnahan_starling_z(phi), color="r", ls="--", label=f"Carnahan-Starling, phi = {phi:.3f}")
+            if is_elastic(spec):  # an equilibrium equation of state: no reference for a cooling gas
+                ax.axhline(carnahan_starling_z(phi), color="r", ls="--",
+                           label=f"Carnahan-Starling, phi = {phi:.3f}")
+                ax.legend(fontsize=7)
             ax.set(ylabel=r"$Z=PV/(NT)$ [1]", xscale="log")
-            ax.legend(fontsize=7)
         ax.set_xlabel(r"time $t$ [time]")
     return ("Stability invariants per replica: the smallest gap between spheres (never below 0 beyond rounding), "
             "the total momentum against the thermal speed (rounding level), and the compressibility factor from "
