@@ -10,6 +10,6 @@ restitution: {law: constant, value: 1.0}
 initial: {temperature: 1.0, placement: lattice}
 sampling: {t_end: 50.0, log_samples: 40, t_min: 0.1}
 output: {invariants: true}
-replicas: 2
+replicas: 4
 seed: 5
 backend: {arch: cpu, precision: f64}

@@ -378,6 +378,10 @@ def check_ergodicity(ds, spec, hom) -> Check:
 
 
 # ------------------------------------------------------------------ dispatch
+#: fewer particles than this are not a gas that kinetic theory describes (tiny hard cases)
+MIN_GAS_PARTICLES = 100
+
+
 def edmd_checks(ds, spec, hom=None) -> list[Check]:
     """Every check of an EDMD dataset; ``hom`` the HCS monitor if already computed."""
     from .stability import stability_checks
@@ -395,6 +399,12 @@ def edmd_checks(ds, spec, hom=None) -> list[Check]:
         checks += check_tamsd_delta_over_t(ds, spec, kp, hom)
         checks.append(check_tamsd_full(ds, spec, kp, hom))
     checks.append(check_ergodicity(ds, spec, hom))
+    N = spec.system.n_particles
+    if N < MIN_GAS_PARTICLES:  # Haff, the MSD laws and the HCS are a gas's: 1 or 2 spheres only collide
+        n_stab = len(stability_checks(ds, spec))
+        checks[n_stab:] = [not_applicable(c.name, f"kinetic theory is for a gas of many particles (N = {N} < "
+                                                  f"{MIN_GAS_PARTICLES}); only the invariants are checked")
+                           for c in checks[n_stab:]]
     return checks
 
 

@@ -137,6 +137,11 @@ def check_pressure(ds, spec) -> Check:
                                     "stationary pressure)")
     s = spec.system
     phi = float(volume_fraction(s.n_particles, s.box_length, s.radius))
+    if s.n_particles < 100:
+        return not_applicable(name, f"N = {s.n_particles}: an equation of state is for a bulk fluid (N >= 100)")
+    if spec.replicas < 3:
+        return not_applicable(name, f"{spec.replicas} replicas: the error of Z needs >= 3 (with 2 the 3-sigma "
+                                    "level of Student t is 235 standard errors: no test)")
     if phi >= PHI_FREEZING:
         return not_applicable(name, f"phi = {phi:.3f} >= {PHI_FREEZING}: past freezing (coexistence, crystal or "
                                     "glass); Carnahan-Starling describes the fluid branch only")

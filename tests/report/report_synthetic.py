@@ -38,6 +38,7 @@ model: sbm
 sbm:
   n_particles: 1000
   law: from_edmd
+  tau_v: paper  # the synthetic gas (haff_dataset) is built with the paper's tau_v(0)
   dt: 0.05
   edmd:
     system: {{n_particles: {N}, box_length: {L}}}
