@@ -1546,25 +1546,31 @@ def parse_spec(mapping_or_yaml_text: Any, source: str = "<string>") -> Spec:
     return spec
 
 
-def load_spec(path: Union[str, os.PathLike[str]]) -> Spec:
-    """Read and validate a YAML spec file; raise SpecError (one line) if unusable."""
+def read_spec_text(path: Union[str, os.PathLike[str]], error: type = None, what: str = "a spec file") -> str:
+    """The UTF-8 text of a spec file, or ``error`` (default :class:`SpecError`, one line)
+    naming the file and what is wrong (missing, a folder, unreadable, not UTF-8)."""
+    error = error or SpecError
     source = os.fspath(path)
     try:
         with open(source, "rb") as fh:
             raw = fh.read()
     except FileNotFoundError:
-        raise SpecError(f"{source}: no such file", source=source) from None
+        raise error(f"{source}: no such file", source=source) from None
     except IsADirectoryError:
-        raise SpecError(f"{source}: is a directory, not a spec file", source=source) from None
+        raise error(f"{source}: is a directory, not {what}", source=source) from None
     except PermissionError:
-        raise SpecError(f"{source}: permission denied", source=source) from None
+        raise error(f"{source}: permission denied", source=source) from None
     except OSError as exc:
-        raise SpecError(f"{source}: cannot read ({exc.strerror})", source=source) from None
+        raise error(f"{source}: cannot read ({exc.strerror})", source=source) from None
     try:
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8")
     except UnicodeDecodeError:
-        raise SpecError(f"{source}: not UTF-8 text; save the spec as UTF-8", source=source) from None
-    return parse_spec(text, source=source)
+        raise error(f"{source}: not UTF-8 text; save the spec as UTF-8", source=source) from None
+
+
+def load_spec(path: Union[str, os.PathLike[str]]) -> Spec:
+    """Read and validate a YAML spec file; raise SpecError (one line) if unusable."""
+    return parse_spec(read_spec_text(path), source=os.fspath(path))
 
 
 def expand_sweep(spec: Spec) -> list[Spec]:

@@ -65,16 +65,7 @@ class StudySpec(BaseModel):
 def read_yaml(path) -> dict:
     """The top-level mapping of a YAML file, or StudyError (one line)."""
     source = os.fspath(path)
-    try:
-        text = Path(source).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise StudyError(f"{source}: no such file", source=source) from None
-    except IsADirectoryError:
-        raise StudyError(f"{source}: is a directory, not a study spec", source=source) from None
-    except UnicodeDecodeError:
-        raise StudyError(f"{source}: not UTF-8 text; save the spec as UTF-8", source=source) from None
-    except OSError as exc:
-        raise StudyError(f"{source}: cannot read ({exc.strerror})", source=source) from None
+    text = specs.read_spec_text(source, StudyError, "a study spec")
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
