@@ -50,11 +50,13 @@ class TaskResult:
     extra: dict = field(default_factory=dict)
 
 
-def engine_for(spec, replicas: int):
+def engine_for(spec, replicas: int, **overrides):
     """An EDMD engine for the spec's scene (backend must be initialised).
 
     Only what the spec asks is compiled in: the TC model and the v* rule with
     ``restitution.tc`` / ``v_star``, the collision virial with ``output.invariants``.
+    ``overrides``: further :class:`~gg_taichi.engine.EDMD` arguments (a study's
+    ``momentum_tolerance=None``, say).
     """
     from .engine import EDMD, Box, Regularization, restitution_law
 
@@ -67,7 +69,7 @@ def engine_for(spec, replicas: int):
         if spec.engine.cell_factor is not None:
             kw["cell_factor"] = spec.engine.cell_factor
         kw["max_event_rate"] = spec.engine.max_events_per_particle_per_time
-    return EDMD(box, law, replicas=replicas, **kw)
+    return EDMD(box, law, replicas=replicas, **{**kw, **overrides})
 
 
 def _invariants(spec) -> bool:

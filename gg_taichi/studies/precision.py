@@ -32,7 +32,7 @@ from typing import Literal, Optional
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, conint, conlist
 
-from .. import specs
+from .. import runner, specs
 from .common import StudyError, StudySpec, canonical, scene_with, write_dataset
 
 NAME = "edmd-precision"
@@ -56,16 +56,10 @@ class Spec(StudySpec):
 
 
 # ------------------------------------------------------------------ child side
-def min_gap(position: np.ndarray, box_length: float, radius: float) -> float:
-    """min over pairs of (|r_ij| - 2a) / 2a in a periodic box, position (N, 3) any image."""
-    from scipy.spatial import cKDTree
-
-    if position.shape[0] < 2:
-        return np.inf
-    x = np.mod(position, box_length)
-    x[x >= box_length] = 0.0  # np.mod can round up to L
-    d, _ = cKDTree(x, boxsize=box_length).query(x, k=2)
-    return float(d[:, 1].min() / (2 * radius) - 1.0)
+def min_gap(position: np.ndarray, box_length: float, radius: float) -> np.ndarray:
+    """Per replica: min over pairs of (|r_ij| - 2a) / 2a, position (R, N, 3) any image; inf for N = 1."""
+    gap, _ = runner.invariants(position, position, box_length, radius)
+    return np.where(np.isnan(gap), np.inf, gap / (2 * radius))
 
 
 def measure(spec_yaml: str, threads: Optional[int]) -> dict:
@@ -74,15 +68,11 @@ def measure(spec_yaml: str, threads: Optional[int]) -> dict:
 
     spec = specs.parse_spec(spec_yaml)
     info = backend.init(spec.backend.arch, spec.backend.precision, threads=threads)
-    from ..engine import EDMD, Box, CollapseError, restitution_law
+    from ..engine import CollapseError
 
-    s, rest = spec.system, spec.restitution
-    box = Box(s.n_particles, s.box_length, s.radius, s.mass)
-    law = restitution_law(rest.law, value=rest.value, c1=rest.c1, c2=rest.c2)
-    kw = {}
-    if spec.engine is not None and spec.engine.cell_factor is not None:
-        kw["cell_factor"] = spec.engine.cell_factor
-    eng = EDMD(box, law, replicas=spec.replicas, momentum_tolerance=None, **kw)
+    s = spec.system
+    # the drift correction off: this study measures the round-off it would hide
+    eng = runner.engine_for(spec, spec.replicas, momentum_tolerance=None)
     eng.initialize(spec.initial.temperature, spec.initial.placement, spec.seed)
     eng.advance(0.0)  # compiles
     eng.stats.wall_s = 0.0
@@ -96,7 +86,7 @@ def measure(spec_yaml: str, threads: Optional[int]) -> dict:
             Tr = s.mass * (v**2).sum(-1).mean(-1) / 3.0
             T.append(Tr.tolist())
             mom.append((np.linalg.norm(v.mean(axis=1), axis=-1) / np.sqrt(Tr / s.mass)).tolist())
-            gap.append([min_gap(smp.position[r], s.box_length, s.radius) for r in range(spec.replicas)])
+            gap.append(min_gap(smp.position, s.box_length, s.radius).tolist())
             coll.append(int(smp.n_collisions.sum()))
     except CollapseError as exc:
         stopped = str(exc)
