@@ -643,7 +643,8 @@ class EDMD:
         chunk = int(chunk_events or max(100_000, 200 * self._N))
         t_start = time.perf_counter()
         before = self.st.t_now.to_numpy()
-        events = self.st.n_coll.to_numpy() + self.st.n_cross.to_numpy()
+        rate_bound = self.max_event_rate is not None  # event counts read only when bounded
+        events = self._events() if rate_bound else None
         try:
             while True:
                 unfinished = self._advance(float(t_stop), chunk)
@@ -652,9 +653,9 @@ class EDMD:
                     break
                 done = self.done.to_numpy()
                 after = self.st.t_now.to_numpy()
-                now = self.st.n_coll.to_numpy() + self.st.n_cross.to_numpy()
+                now = self._events() if rate_bound else None
                 busy = done == 0
-                if self.max_event_rate is not None:
+                if rate_bound:
                     dt = after - before
                     rate = np.where(dt > 0, (now - events) / (self._N * np.where(dt > 0, dt, 1.0)), np.inf)
                     fast = busy & (rate > self.max_event_rate)
@@ -672,6 +673,10 @@ class EDMD:
                 before, events = after, now
         finally:
             self.stats.wall_s += time.perf_counter() - t_start
+
+    def _events(self) -> np.ndarray:
+        """(R,) events (collisions + crossings) carried out so far."""
+        return self.st.n_coll.to_numpy() + self.st.n_cross.to_numpy()
 
     def snapshot(self, t: float) -> Sample:
         """The state at time t (all events <= t must have been processed)."""
