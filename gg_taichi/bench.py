@@ -142,7 +142,8 @@ def _child(name: str, repeats: int, cell_factor: float, cache_dir: str) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def run(cases, repeats: int, cell_factor: float, out_path: Path) -> list[dict]:
+def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = True) -> dict:
+    """Every case in its own process, then the SBM cases (unless ``sbm`` is false); JSON to out_path."""
     results = []
     with tempfile.TemporaryDirectory(prefix="gg-taichi-cache-") as cache:
         # compile time: cold (empty offline cache) then warm, same kernels
@@ -150,7 +151,7 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path) -> list[dict]:
         warm = _child("paper-eps0.8", 1, cell_factor, cache)
         for name in cases:
             results.append(_child(name, repeats, cell_factor, cache))
-        sbm = [_child(name, repeats, cell_factor, cache) for name in SBM_CASES]
+        sbm = [_child(name, repeats, cell_factor, cache) for name in SBM_CASES] if sbm else []
     for r in results:  # the report reads every figure from the results list
         r["compile_cold_s"] = cold["compile_s"]
         r["compile_warm_s"] = warm["compile_s"]

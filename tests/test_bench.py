@@ -1,0 +1,43 @@
+"""``make bench`` end to end on its smallest case: the JSON the report reads, the table, and
+counts that kinetic theory fixes (so a benchmark of a wrong engine cannot pass)."""
+
+import json
+import math
+
+from gg_taichi import bench, report
+from gg_taichi.theory import collision_time
+
+
+def test_bench_json_table_and_counts_agree_with_kinetic_theory(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    doc = bench.run(["elastic-1e3"], 1, 1.0, out, sbm=False)
+    assert json.loads(out.read_text()) == doc and not list(tmp_path.glob("*.tmp"))
+    (r,) = doc["results"]
+    for key in ("collisions_per_s", "collisions_per_s_min", "collisions_per_s_max", "events_per_s",
+                "ns_per_collision", "bytes_per_particle", "compile_cold_s", "compile_warm_s"):
+        assert r[key] > 0, key
+    assert r["collisions_per_s_min"] <= r["collisions_per_s"] <= r["collisions_per_s_max"]
+    assert r["bytes_per_particle"] < 200  # issue 8: <= 200 B per particle
+
+    # elastic gas at T = 1: each sub-run spans time for 5e5 collisions at the Enskog
+    # rate, N/2 per tau_c, and a particle crosses cell faces at 3 <|v_x|> / w
+    n, _, _, _, target = bench.CASES["elastic-1e3"]
+    L = bench.PHI_PAPER_L_PER_N13 * n ** (1 / 3)
+    (run,) = r["runs"]
+    assert abs(run["collisions"] / (target * run["sub_runs"]) - 1) < 0.02
+    tau_c = collision_time(n, L, 1.0, 1.0, 1.0)
+    width = L / r["cells_per_side"]
+    crossings = 2 * 3 * math.sqrt(2 / math.pi) / width * tau_c  # per collision (two partners)
+    assert abs(r["crossings_per_collision"] / crossings - 1) < 0.02
+
+    text = bench.table(doc)
+    assert "elastic-1e3" in text and "kernel compile: cold" in text
+    # the report's performance page reads the same file
+    page, verdict = report.write_report([out], tmp_path / "perf.html", tmp_path / "perf.json")
+    assert page.exists() and "data:image/png;base64," in page.read_text()
+
+
+def test_bench_rejects_zero_repeats(capsys):
+    assert bench.main(["--repeats", "0", "-o", "/nonexistent/never-written.json"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--repeats" in err
