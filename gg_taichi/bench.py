@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 PHI_PAPER_L_PER_N13 = 40.0 / 1000 ** (1 / 3)  # L = 40 for N = 1000: phi = 0.0654
 
 #: every timed repetition lasts at least this long (sub-runs are added until it does)
@@ -38,6 +40,9 @@ CASES = {
     "ensemble64-2threads": (1000, 0.8, 64, 2, 40_000),
 }
 
+
+#: sampling overhead: the paper scene (4 replicas, 1 thread) sampled at unit time steps
+SAMPLING_CASE = ("sampling-paper-R4", 1000, 0.8, 4, 2000)
 
 SBM_CASES = {  # name: (walkers, integrator, threads)
     "sbm-exact-1e6": (1_000_000, "exact", 2),
@@ -73,12 +78,43 @@ def _measure_sbm(name: str, repeats: int) -> dict:
                 particle_steps_per_s_max=max(rates), repeats=repeats, arch=info.arch)
 
 
+def _measure_sampling(repeats: int, cell_factor: float) -> dict:
+    """Host time per sample beyond the event loop: what closely spaced samples cost
+    (the uniform grid of the TAMSD takes 10^4 of them)."""
+    from . import backend
+
+    name, n, eps, replicas, samples = SAMPLING_CASE
+    info = backend.init("cpu", "f64", threads=1)
+    from .engine import EDMD, Box, ConstantRestitution
+
+    eng = EDMD(Box(n, PHI_PAPER_L_PER_N13 * n ** (1 / 3)), ConstantRestitution(eps), replicas=replicas,
+               cell_factor=cell_factor)
+    per_sample, loop_share = [], []
+    for rep in range(repeats):
+        eng.initialize(1.0, "random", seed=1 + rep)
+        list(eng.sample([0.0]))  # compiles the sampling kernels
+        loop0 = eng.stats.wall_s
+        w0 = time.perf_counter()
+        for _ in eng.sample(np.arange(1.0, samples + 1.0)):
+            pass
+        wall = time.perf_counter() - w0
+        loop = eng.stats.wall_s - loop0
+        per_sample.append((wall - loop) / samples)
+        loop_share.append(loop / wall)
+    return dict(case=name, n_particles=n, restitution=eps, replicas=replicas, samples=samples,
+                us_per_sample=1e6 * statistics.median(per_sample), us_per_sample_min=1e6 * min(per_sample),
+                us_per_sample_max=1e6 * max(per_sample), event_loop_share=statistics.median(loop_share),
+                repeats=repeats, arch=info.arch)
+
+
 def _measure(name: str, repeats: int, cell_factor: float) -> dict:
     """Run one case in this process (called in a child process)."""
     from . import backend
 
     if name in SBM_CASES:
         return _measure_sbm(name, repeats)
+    if name == SAMPLING_CASE[0]:
+        return _measure_sampling(repeats, cell_factor)
 
     n, eps, replicas, threads, target = CASES[name]
     info = backend.init("cpu", "f64", threads=threads)
@@ -152,13 +188,14 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
         for name in cases:
             results.append(_child(name, repeats, cell_factor, cache))
         sbm = [_child(name, repeats, cell_factor, cache) for name in SBM_CASES] if sbm else []
+        sampling = _child(SAMPLING_CASE[0], repeats, cell_factor, cache)
     for r in results:  # the report reads every figure from the results list
         r["compile_cold_s"] = cold["compile_s"]
         r["compile_warm_s"] = warm["compile_s"]
     doc = dict(host=platform.node(), machine=platform.machine(), cpus=os.cpu_count(),
                python=platform.python_version(), date=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                compile_cold_s=cold["compile_s"], compile_warm_s=warm["compile_s"],
-               repeats=repeats, results=results, sbm=sbm)
+               repeats=repeats, results=results, sbm=sbm, sampling=sampling)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_path.with_suffix(out_path.suffix + ".tmp")
     tmp.write_text(json.dumps(doc, indent=2))
@@ -187,6 +224,13 @@ def table(doc: dict) -> str:
         for r in doc["sbm"]:
             lines.append(f"  {r['integrator']:6} {r['particle_steps_per_s']:.3g} "
                          f"({r['particle_steps_per_s_min']:.3g}-{r['particle_steps_per_s_max']:.3g})")
+    smp = doc.get("sampling")
+    if smp:
+        lines.append("")
+        lines.append(f"sampling ({smp['replicas']} replicas of N = {smp['n_particles']}, {smp['samples']} samples at "
+                     f"unit steps, 1 thread): {smp['us_per_sample']:.0f} us per sample beyond the event loop "
+                     f"({smp['us_per_sample_min']:.0f}-{smp['us_per_sample_max']:.0f}); event loop "
+                     f"{100 * smp['event_loop_share']:.0f} % of the wall time")
     by = {r["case"]: r for r in doc["results"]}
     sizes = [by[c] for c in ("elastic-1e3", "elastic-1e4", "elastic-1e5", "elastic-1e6") if c in by]
     if len(sizes) > 1:

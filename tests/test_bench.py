@@ -30,8 +30,11 @@ def test_bench_json_table_and_counts_agree_with_kinetic_theory(tmp_path, capsys)
     crossings = 2 * 3 * math.sqrt(2 / math.pi) / width * tau_c  # per collision (two partners)
     assert abs(r["crossings_per_collision"] / crossings - 1) < 0.02
 
+    smp = doc["sampling"]  # host cost per sample, beyond the event loop
+    assert smp["us_per_sample"] > 0 and 0 < smp["event_loop_share"] <= 1
+
     text = bench.table(doc)
-    assert "elastic-1e3" in text and "kernel compile: cold" in text
+    assert "elastic-1e3" in text and "kernel compile: cold" in text and "us per sample" in text
     # the report's performance page reads the same file
     page, verdict = report.write_report([out], tmp_path / "perf.html", tmp_path / "perf.json")
     assert page.exists() and "data:image/png;base64," in page.read_text()

@@ -20,6 +20,7 @@ reads positions at that time without changing the event sequence.
 
 
 import math
+import os
 import time
 from dataclasses import dataclass
 
@@ -37,6 +38,10 @@ DEFAULT_CELL_FACTOR = 1.0
 
 STREAM_POSITION = 1
 STREAM_VELOCITY = 2
+
+
+#: below this many particles (all replicas), samples are written by a serial loop
+SERIAL_OUTPUT_SIZE = 1 << 16
 
 
 class CollapseError(RuntimeError):
@@ -193,15 +198,24 @@ class EDMD:
         self.log_v = ti.field(ti.types.vector(6, self.fp), shape=(self.R, kk))
         self.log_n = ti.field(ti.i32, shape=self.R)
         self.done = ti.field(ti.i32, shape=self.R)
-        self.out_pos = ti.field(vec, shape=(self.R, N))
-        self.out_vel = ti.field(vec, shape=(self.R, N))
+        self.t_begin = ti.field(self.fp, shape=self.R)  # t_now when _advance last started
+        # the mean velocity each replica should keep (host copy of st.v_drift: only the host sets it)
+        self._v_drift = np.zeros((self.R, 3))
+        self._moments = None  # (R, 4) velocity moments of the last snapshot
         self._N, self._L, self._M = N, float(box.box_length), M
         self._w = float(self.grid.width)
         self._sigma2 = float((2 * box.radius) ** 2)
         # Taichi's CPU backend hands each thread blocks of >= 512 iterations of a
         # parallel loop (adaptive block_dim), so 64 replicas would all land on one
         # thread: on the CPU each replica owns 512 iterations, 511 of them empty.
-        self._pad = 512 if self.info.arch == "cpu" else 1
+        # A parallel loop costs ~100 us of thread-pool dispatch per launch on the CPU
+        # backend (a serial one ~25 us); sampling launches two kernels per sample, so
+        # loops that cannot use a second thread are compiled serial (issue 8).
+        cpu = self.info.arch == "cpu"
+        threads = (self.info.threads or os.cpu_count() or 1) if cpu else 0
+        self._serial = cpu and (threads == 1 or self.R == 1)  # the loops over replicas
+        self._serial_out = cpu and (threads == 1 or self.R * N < SERIAL_OUTPUT_SIZE)  # over particles
+        self._pad = 512 if cpu and not self._serial else 1
         self.stats = RunStats()
         self._initialised = False
         self._huge = False  # huge pages asked for (large states only, once)
@@ -391,12 +405,14 @@ class EDMD:
     def _advance(self, t_stop: float, max_events: ti.i64) -> ti.i32:
         """Events up to t_stop, at most max_events per replica; returns replicas not done."""
         unfinished = 0
+        ti.loop_config(serialize=ti.static(self._serial))
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
             if slot % ti.static(self._pad) != 0:
                 continue
             r = slot // ti.static(self._pad)
             n = ti.i64(0)
             self.done[r] = 0
+            self.t_begin[r] = self.st.t_now[r]
             while n < max_events:
                 i = self.st.heap[r, 0]
                 t = self.st.heap_t[r, 0]
@@ -577,12 +593,35 @@ class EDMD:
                 self._predict(r, i, -1)
 
     @ti.kernel
-    def _snapshot(self, t: float):
+    def _snapshot(self, t: float, pos: ti.types.ndarray(dtype=ti.f64, ndim=3),
+                  vel: ti.types.ndarray(dtype=ti.f64, ndim=3), counts: ti.types.ndarray(dtype=ti.i64, ndim=2),
+                  virial: ti.types.ndarray(dtype=ti.f64, ndim=1), moments: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+        """Everything a :class:`Sample` holds, written straight into NumPy arrays: one
+        launch per sample instead of one per field (each ``to_numpy`` is a launch).
+        moments[r] = (sum of v, sum of |v|^2) in f64, serial per replica (same bits every run)."""
         L = ti.static(self._L)
+        ti.loop_config(serialize=ti.static(self._serial_out))
         for r, i in ti.ndrange(self.R, self._N):
-            self.out_pos[r, i] = (self._position_at(r, i, t)
-                                  + ti.cast(self.st.img[r, i], self.fp) * L)
-            self.out_vel[r, i] = self.st.vel[r, i]
+            x = self._position_at(r, i, t) + ti.cast(self.st.img[r, i], self.fp) * L
+            v = self.st.vel[r, i]
+            for d in ti.static(range(3)):
+                pos[r, i, d] = ti.cast(x[d], ti.f64)
+                vel[r, i, d] = ti.cast(v[d], ti.f64)
+        ti.loop_config(serialize=ti.static(self._serial_out))
+        for r in range(self.R):
+            counts[r, 0] = self.st.n_coll[r]
+            counts[r, 1] = self.st.n_cross[r]
+            counts[r, 2] = self.st.n_stale[r]
+            virial[r] = ti.cast(self.st.virial[r], ti.f64)
+            sv = ti.Vector([0.0, 0.0, 0.0], dt=ti.f64)
+            sv2 = ti.f64(0.0)
+            for i in range(self._N):
+                v = ti.cast(self.st.vel[r, i], ti.f64)
+                sv += v
+                sv2 += v.dot(v)
+            for d in ti.static(range(3)):
+                moments[r, d] = sv[d]
+            moments[r, 3] = sv2
 
     # ------------------------------------------------------------------ Python API
     def initialize(self, temperature: float = 1.0, placement: str = "random", seed: int = 0,
@@ -609,7 +648,8 @@ class EDMD:
                 f"random placement jammed at volume fraction {self.box.volume_fraction:.3f}; "
                 "use initial.placement: lattice")
         # the momentum the start means to have: zero (round-off of the start is drift too)
-        self.st.v_drift.from_numpy(np.zeros((self.R, 3)))
+        self._v_drift = np.zeros((self.R, 3))
+        self.st.v_drift.from_numpy(self._v_drift)
         self._rebuild()
         self._initialised = True
         self._huge_pages()
@@ -625,7 +665,8 @@ class EDMD:
         position = np.ascontiguousarray(np.broadcast_to(position, (self.R, self._N, 3)), dtype=np.float64)
         velocity = np.ascontiguousarray(np.broadcast_to(velocity, (self.R, self._N, 3)), dtype=np.float64)
         self._load(position, velocity, float(t))
-        self.st.v_drift.from_numpy(velocity.mean(axis=1))  # the momentum the caller set
+        self._v_drift = velocity.mean(axis=1)  # the momentum the caller set
+        self.st.v_drift.from_numpy(self._v_drift)
         self._rebuild()
         self._initialised = True
         self._huge_pages()
@@ -642,7 +683,6 @@ class EDMD:
             raise RuntimeError("call initialize() or set_state() before advance()")
         chunk = int(chunk_events or max(100_000, 200 * self._N))
         t_start = time.perf_counter()
-        before = self.st.t_now.to_numpy()
         rate_bound = self.max_event_rate is not None  # event counts read only when bounded
         events = self._events() if rate_bound else None
         try:
@@ -651,7 +691,9 @@ class EDMD:
                 self.stats.calls += 1
                 if unfinished == 0:
                     break
+                # host reads only when a chunk did not finish (each read is a kernel launch)
                 done = self.done.to_numpy()
+                before = self.t_begin.to_numpy()
                 after = self.st.t_now.to_numpy()
                 now = self._events() if rate_bound else None
                 busy = done == 0
@@ -670,7 +712,7 @@ class EDMD:
                     raise CollapseError(
                         f"simulated time stalled at t = {after[stalled][0]:.6g} while events ran "
                         f"(inelastic collapse); {COLLAPSE_REMEDY}")
-                before, events = after, now
+                events = now
         finally:
             self.stats.wall_s += time.perf_counter() - t_start
 
@@ -680,16 +722,15 @@ class EDMD:
 
     def snapshot(self, t: float) -> Sample:
         """The state at time t (all events <= t must have been processed)."""
-        self._snapshot(float(t))
-        return Sample(
-            time=float(t),
-            position=self.out_pos.to_numpy().astype(np.float64),
-            velocity=self.out_vel.to_numpy().astype(np.float64),
-            n_collisions=self.st.n_coll.to_numpy(),
-            n_crossings=self.st.n_cross.to_numpy(),
-            n_stale=self.st.n_stale.to_numpy(),
-            virial=self.st.virial.to_numpy() if self.track_virial else None,
-        )
+        pos = np.empty((self.R, self._N, 3))
+        vel = np.empty((self.R, self._N, 3))
+        counts = np.empty((self.R, 3), np.int64)
+        virial = np.empty(self.R)
+        self._moments = np.empty((self.R, 4))  # read by _drifted
+        self._snapshot(float(t), pos, vel, counts, virial, self._moments)
+        return Sample(time=float(t), position=pos, velocity=vel, n_collisions=counts[:, 0].copy(),
+                      n_crossings=counts[:, 1].copy(), n_stale=counts[:, 2].copy(),
+                      virial=virial if self.track_virial else None)
 
     def sample(self, times):
         """Yield a :class:`Sample` at each of the sorted ``times`` (>= current time).
@@ -719,10 +760,12 @@ class EDMD:
         across cells together.  Per-particle time stamps keep times well
         conditioned, so this drift is the one thing to undo.
         """
-        v = s.velocity
-        mean = v.mean(axis=1)
-        drift = mean - self.st.v_drift.to_numpy()
-        v_th = np.sqrt(((v - mean[:, None, :]) ** 2).sum(-1).mean(-1))
+        # moments of the snapshot just taken of s (serial f64 sums on the device:
+        # NumPy's reductions over the particle axis cost more than the event loop
+        # between closely spaced samples)
+        mean = self._moments[:, :3] / self._N
+        drift = mean - self._v_drift
+        v_th = np.sqrt(np.maximum(self._moments[:, 3] / self._N - (mean**2).sum(-1), 0.0))
         which = (np.linalg.norm(drift, axis=-1) > self.momentum_tolerance * v_th).astype(np.int32)
         if not which.any():
             return False
