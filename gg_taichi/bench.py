@@ -1,7 +1,8 @@
 """``make bench``: event-driven engine speed, measured side by side in one run.
 
 Each case runs in its own process (Taichi's thread count is fixed at init),
-repeats its measurement >= 5 times and reports medians with the spread
+runs one untimed warm-up repetition (the first after a compile is ~10-30 %
+slow), repeats its measurement >= 5 times and reports medians with the spread
 (min-max); compile time is measured apart, cold (empty offline cache) and
 warm (offline cache filled by the cold run).  Results go to a JSON file and a
 table on stdout.
@@ -129,7 +130,8 @@ def _measure(name: str, repeats: int, cell_factor: float) -> dict:
     compile_s = time.perf_counter() - t0
     tau_c = collision_time(n, box.box_length, box.radius, box.mass, 1.0)
     runs = []
-    for rep in range(repeats):
+    # one untimed repetition first: the first after a compile runs 10-30 % slow (warm-up)
+    for rep in range(-1, repeats):
         # eps = 0.8 cools, so its collision rate falls: a sub-run is a fixed span of
         # time that holds ~target collisions at the initial rate, capped at 2 tau0;
         # fresh sub-runs (new seeds, set-up untimed) are added until the repetition
@@ -150,6 +152,8 @@ def _measure(name: str, repeats: int, cell_factor: float) -> dict:
             coll += int((s1.n_collisions - s0.n_collisions).sum())
             cross += int((s1.n_crossings - s0.n_crossings).sum())
             sub += 1
+        if rep < 0:
+            continue
         runs.append(dict(wall_s=wall, cpu_s=cpu, sub_runs=sub, collisions=coll, crossings=cross,
                          collisions_per_s=coll / wall, events_per_s=(coll + cross) / wall,
                          collisions_per_cpu_s=coll / cpu))
