@@ -9,7 +9,7 @@ NAMES  := $(basename $(notdir $(SPECS)))
 HARD   := $(basename $(notdir $(wildcard experiments/hard-cases/*.yaml)))
 DEFAULT_EXPERIMENT := fig2-constant-eps
 
-.PHONY: install test bench experiment experiments report sbm-speed-error hard-cases clean $(NAMES)
+.PHONY: install test bench bench-gpu experiment experiments report sbm-speed-error hard-cases clean $(NAMES)
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -24,6 +24,9 @@ test: $(STAMP)  ## the test suite (pytest exit 5, no tests, fails too)
 
 bench: $(STAMP)  ## engine speed: medians of 5 runs, JSON in bench-results/
 	$(PY) -m gg_taichi.bench --out bench-results/bench.json
+
+bench-gpu: $(STAMP)  ## issue 8's GPU check (needs a GPU): 4096 replicas, f64 and f32, against one CPU thread
+	$(PY) -m gg_taichi.bench_gpu --out bench-results/gpu.json
 
 experiment: $(DEFAULT_EXPERIMENT)  ## the paper's Fig. 2 scene: data/ dataset and reports/ HTML
 

@@ -1,0 +1,45 @@
+"""``make bench-gpu`` (issue 8's GPU check) as a dry run on the CPU: the three children, the
+JSON, the table, and the f32 error statistic, which must show f32 and f64 ensembles of the
+cooling gas to be samples of one law; and a missing accelerator as a one-line exit 2."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from gg_taichi import bench_gpu
+
+
+def test_dry_run_on_the_cpu(tmp_path):
+    out = tmp_path / "gpu.json"
+    doc = bench_gpu.run("cpu", 32, 8, 30.0, 6, out)
+    assert json.loads(out.read_text())["f32_error"] == doc["f32_error"] and not list(tmp_path.glob("*.tmp"))
+    assert (doc["f64"]["precision"], doc["f32"]["precision"]) == ("f64", "f32")
+    for key in ("baseline", "f64", "f32"):
+        r = doc[key]
+        T = np.asarray(r["temperature"])
+        assert T.shape == (r["replicas"], 6) and r["collisions_per_s"] > 0
+        assert np.all(np.diff(T.mean(0)) < 0)  # the gas cools (eps = 0.8)
+    e = doc["f32_error"]
+    # independent samples of one law: a few sigma at most; a 1 % bias would be ~6 sigma here
+    assert e["max_sigma"] < 4.0 and e["max_abs_rel_diff"] < 0.02
+    assert "speed-up against one CPU thread" in bench_gpu.table(doc)
+
+
+def test_f32_error_sees_a_bias():
+    rng = np.random.default_rng(1)
+    T = 1.0 + 0.05 * rng.standard_normal((4096, 5))
+    same = bench_gpu.f32_error(dict(temperature=T), dict(temperature=T[::-1]))
+    biased = bench_gpu.f32_error(dict(temperature=T), dict(temperature=T * 1.01))
+    assert same["max_sigma"] < 4.0 and biased["max_sigma"] > 6.0
+
+
+def test_missing_accelerator_is_one_line_exit_2(tmp_path, capsys):
+    if shutil.which("nvidia-smi"):
+        pytest.skip("this machine may have CUDA")
+    out = tmp_path / "gpu.json"
+    assert bench_gpu.main(["--arch", "cuda", "--replicas", "4", "--baseline-replicas", "2",
+                           "--t-end", "5", "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cuda" in err and not out.exists()
