@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import atomic_write
+
 PHI_PAPER_L_PER_N13 = 40.0 / 1000 ** (1 / 3)  # L = 40 for N = 1000: phi = 0.0654
 
 #: every timed repetition lasts at least this long (sub-runs are added until it does)
@@ -200,10 +202,7 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
                python=platform.python_version(), date=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                compile_cold_s=cold["compile_s"], compile_warm_s=warm["compile_s"],
                repeats=repeats, results=results, sbm=sbm, sampling=sampling)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_suffix(out_path.suffix + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=2))
-    tmp.replace(out_path)
+    atomic_write(out_path, json.dumps(doc, indent=2))
     return doc
 
 

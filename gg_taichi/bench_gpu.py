@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import atomic_write
+
 SCENE = dict(n=1000, box_length=40.0, restitution=0.8, temperature=1.0, seed=2015)
 
 
@@ -90,10 +92,7 @@ def run(arch: str, replicas: int, baseline_replicas: int, t_end: float, samples:
                speedup_f64=f64["collisions_per_s"] / base["collisions_per_s"],
                speedup_f32=f32["collisions_per_s"] / base["collisions_per_s"],
                f32_error=f32_error(f64, f32), date=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_suffix(out_path.suffix + ".tmp")
-    tmp.write_text(json.dumps(doc))
-    tmp.replace(out_path)
+    atomic_write(out_path, json.dumps(doc))
     return doc
 
 

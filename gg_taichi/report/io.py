@@ -17,6 +17,7 @@ import html
 import json
 from pathlib import Path
 
+from ..files import atomic_write
 from .common import ReportError
 
 
@@ -111,14 +112,6 @@ def load_bench(path) -> dict:
         raise ReportError(f"{p}: not a benchmark JSON (no results list of cases); give "
                           "bench-results/bench.json written by make bench")
     return doc
-
-
-def atomic_write(path: Path, text: str):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def update_index(folder: Path, name: str, verdict: str):
