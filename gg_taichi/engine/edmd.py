@@ -201,7 +201,6 @@ class EDMD:
         self.t_begin = ti.field(self.fp, shape=self.R)  # t_now when _advance last started
         # the mean velocity each replica should keep (host copy of st.v_drift: only the host sets it)
         self._v_drift = np.zeros((self.R, 3))
-        self._moments = None  # (R, 4) velocity moments of the last snapshot
         self._N, self._L, self._M = N, float(box.box_length), M
         self._w = float(self.grid.width)
         self._sigma2 = float((2 * box.radius) ** 2)
@@ -648,11 +647,16 @@ class EDMD:
                 f"random placement jammed at volume fraction {self.box.volume_fraction:.3f}; "
                 "use initial.placement: lattice")
         # the momentum the start means to have: zero (round-off of the start is drift too)
-        self._v_drift = np.zeros((self.R, 3))
-        self.st.v_drift.from_numpy(self._v_drift)
+        self._set_v_drift(np.zeros((self.R, 3)))
         self._rebuild()
         self._initialised = True
         self._huge_pages()
+
+    def _set_v_drift(self, v_drift: np.ndarray) -> None:
+        """(R, 3) mean velocity each replica should keep: on the device for the drift
+        removal, on the host for the drift check (a device read is a kernel launch)."""
+        self._v_drift = v_drift
+        self.st.v_drift.from_numpy(v_drift)
 
     def _huge_pages(self) -> None:
         """Large states: map the field memory with huge pages (speed only; see backend)."""
@@ -665,8 +669,7 @@ class EDMD:
         position = np.ascontiguousarray(np.broadcast_to(position, (self.R, self._N, 3)), dtype=np.float64)
         velocity = np.ascontiguousarray(np.broadcast_to(velocity, (self.R, self._N, 3)), dtype=np.float64)
         self._load(position, velocity, float(t))
-        self._v_drift = velocity.mean(axis=1)  # the momentum the caller set
-        self.st.v_drift.from_numpy(self._v_drift)
+        self._set_v_drift(velocity.mean(axis=1))  # the momentum the caller set
         self._rebuild()
         self._initialised = True
         self._huge_pages()
@@ -722,15 +725,19 @@ class EDMD:
 
     def snapshot(self, t: float) -> Sample:
         """The state at time t (all events <= t must have been processed)."""
+        return self._snapshot_and_moments(t)[0]
+
+    def _snapshot_and_moments(self, t: float):
+        """(Sample at t, (R, 4) velocity moments: sum of v, sum of |v|^2) in one launch."""
         pos = np.empty((self.R, self._N, 3))
         vel = np.empty((self.R, self._N, 3))
         counts = np.empty((self.R, 3), np.int64)
         virial = np.empty(self.R)
-        self._moments = np.empty((self.R, 4))  # read by _drifted
-        self._snapshot(float(t), pos, vel, counts, virial, self._moments)
+        moments = np.empty((self.R, 4))
+        self._snapshot(float(t), pos, vel, counts, virial, moments)
         return Sample(time=float(t), position=pos, velocity=vel, n_collisions=counts[:, 0].copy(),
                       n_crossings=counts[:, 1].copy(), n_stale=counts[:, 2].copy(),
-                      virial=virial if self.track_virial else None)
+                      virial=virial if self.track_virial else None), moments
 
     def sample(self, times):
         """Yield a :class:`Sample` at each of the sorted ``times`` (>= current time).
@@ -746,12 +753,12 @@ class EDMD:
             raise ValueError(f"sampling time {times[0]} is before the current time {t_now}")
         for t in times:
             self.advance(t)
-            s = self.snapshot(t)
-            if self.momentum_tolerance is not None and self._N > 1 and self._drifted(s):
+            s, moments = self._snapshot_and_moments(t)
+            if self.momentum_tolerance is not None and self._N > 1 and self._drifted(t, moments):
                 s = self.snapshot(t)
             yield s
 
-    def _drifted(self, s: Sample) -> bool:
+    def _drifted(self, t: float, moments: np.ndarray) -> bool:
         """Remove the round-off drift of the mean velocity where it exceeds the tolerance.
 
         Why: each collision conserves momentum only to round-off of the speeds of
@@ -760,16 +767,16 @@ class EDMD:
         across cells together.  Per-particle time stamps keep times well
         conditioned, so this drift is the one thing to undo.
         """
-        # moments of the snapshot just taken of s (serial f64 sums on the device:
+        # from the velocity moments of the snapshot at t (serial f64 sums on the device:
         # NumPy's reductions over the particle axis cost more than the event loop
         # between closely spaced samples)
-        mean = self._moments[:, :3] / self._N
+        mean = moments[:, :3] / self._N
         drift = mean - self._v_drift
-        v_th = np.sqrt(np.maximum(self._moments[:, 3] / self._N - (mean**2).sum(-1), 0.0))
+        v_th = np.sqrt(np.maximum(moments[:, 3] / self._N - (mean**2).sum(-1), 0.0))
         which = (np.linalg.norm(drift, axis=-1) > self.momentum_tolerance * v_th).astype(np.int32)
         if not which.any():
             return False
-        self._remove_drift(float(s.time), which)
+        self._remove_drift(float(t), which)
         self.stats.drift_removals += int(which.sum())
         return True
 
