@@ -12,14 +12,7 @@ import sys
 
 import pytest
 
-GOOD = """name: tiny
-system: {n_particles: 50, box_length: 14.5}
-restitution: {law: constant, value: 0.9}
-sampling: {t_end: 5.0, log_samples: 5}
-replicas: 1
-seed: 1
-backend: {arch: cpu}
-"""
+from cli_spec import GOOD
 
 #: run the CLI with Taichi's 64-bit-float check answering "no" (a backend without f64)
 NO_F64 = ("import sys, gg_taichi.backend as b; b._supports_f64 = lambda arch: False; "

@@ -8,14 +8,7 @@ import time
 
 import pytest
 
-GOOD = """name: tiny
-system: {n_particles: 50, box_length: 14.5}
-restitution: {law: constant, value: 0.9}
-sampling: {t_end: 5.0, log_samples: 5}
-replicas: 1
-seed: 1
-backend: {arch: cpu}
-"""
+from cli_spec import GOOD
 
 
 def cli(*args, cwd=None, timeout=300):
