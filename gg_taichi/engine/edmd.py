@@ -40,6 +40,11 @@ STREAM_POSITION = 1
 STREAM_VELOCITY = 2
 
 
+#: up to this many particles the cell scan gathers the occupied cells before testing pairs:
+#: faster while the state (~160 B per particle) fits in a core's L2 cache, slower beyond
+#: (10^3 and 10^4: +4 %; 10^5: -11 %; 10^6: -9 %; docs/performance.md, lever 20)
+GATHER_MAX_N = 1 << 14
+
 #: below this many particles (all replicas), samples are written by a serial loop
 SERIAL_OUTPUT_SIZE = 1 << 16
 
@@ -187,7 +192,10 @@ class EDMD:
         self.momentum_tolerance = (MOMENTUM_TOLERANCE[self.info.precision] if momentum_tolerance == "auto"
                                    else momentum_tolerance)
         N, M = box.n_particles, self.grid.cells_per_side
-        self.st = State(self.R, N, M, self.fp, self.tiny, tc_model=self.reg.tc is not None)
+        # the scan gathers the occupied cells first while the state sits in a CPU core's cache
+        # (see _predict; a remedy for the CPU's branch predictor, so not on GPUs)
+        self._gather = self.info.arch == "cpu" and N <= GATHER_MAX_N
+        self.st = State(self.R, N, M, self.fp, self.tiny, tc_model=self.reg.tc is not None, gather=self._gather)
         params = np.concatenate([self.law.params(), [self.reg.v_star or 0.0, self.reg.tc or 0.0]])
         self.st.law_p.from_numpy(params.astype(np.float64 if self.fp == ti.f64 else np.float32))
         self.K = int(record_events)
@@ -244,6 +252,23 @@ class EDMD:
         return cells.cell_linear(nc, M), shift, ks
 
     @ti.func
+    def _test_cell(self, r, i, j, t, xi, vi, ks, best, partner, best_k):
+        """Pair tests of i (at xi, vi at time t) against the list of a cell from its first
+        particle j, the cell's image offset ks; the earliest collision so far is kept."""
+        shift = ti.cast(ks, self.fp) * ti.static(self._L)
+        while j >= 0:
+            if j != i:
+                xj = self._position_at(r, j, t) + shift
+                dt = prediction.pair_collision_dt(xi - xj, vi - self.st.vel[r, j], self._sigma2)
+                if dt < prediction.INF and t + dt < best:
+                    best = t + dt
+                    partner = j
+                    if ti.static(self.tiny):
+                        best_k = self.st.img[r, i] - self.st.img[r, j] + ks
+            j = self.st.nxt[r, j]
+        return best, partner, best_k
+
+    @ti.func
     def _predict(self, r, i, face):
         """Earliest event of particle i from the replica's current time; heap updated.
 
@@ -289,28 +314,40 @@ class EDMD:
                 if face // 2 == d:
                     lo[d] = side
                     hi[d] = side
-        L = ti.static(self._L)
-        for ox in range(lo[0], hi[0] + 1):  # runtime loops: unrolling bloats compile time
-            nx, kx = _wrap(cc[0] + ox, M)
-            for oy in range(lo[1], hi[1] + 1):
-                ny, ky = _wrap(cc[1] + oy, M)
-                base = (nx * M + ny) * M
-                for oz in range(lo[2], hi[2] + 1):
-                    nz, kz = _wrap(cc[2] + oz, M)
-                    j = self.st.head[r, base + nz]
-                    if j >= 0:
-                        ks = ti.Vector([kx, ky, kz])
-                        shift = ti.cast(ks, self.fp) * L
-                        while j >= 0:
-                            if j != i:
-                                xj = self._position_at(r, j, t) + shift
-                                dt = prediction.pair_collision_dt(xi - xj, vi - self.st.vel[r, j], self._sigma2)
-                                if dt < prediction.INF and t + dt < best:
-                                    best = t + dt
-                                    partner = j
-                                    if ti.static(self.tiny):
-                                        best_k = self.st.img[r, i] - self.st.img[r, j] + ks
-                            j = self.st.nxt[r, j]
+        if ti.static(self._gather):
+            # first the occupied cells, gathered without a branch per cell (85 % of cells
+            # are empty at phi = 0.07, and which ones is a coin flip for the branch
+            # predictor); then their particles.  Up to GATHER_MAX_N (issue 8, lever 20)
+            n_occ = 0
+            for ox in range(lo[0], hi[0] + 1):  # runtime loops: unrolling bloats compile time
+                nx, kx = _wrap(cc[0] + ox, M)
+                for oy in range(lo[1], hi[1] + 1):
+                    ny, ky = _wrap(cc[1] + oy, M)
+                    base = (nx * M + ny) * M
+                    kxy = (kx + 1) * 9 + (ky + 1) * 3 + 1
+                    for oz in range(lo[2], hi[2] + 1):
+                        nz, kz = _wrap(cc[2] + oz, M)
+                        j = self.st.head[r, base + nz]
+                        self.st.scan_first[r, n_occ] = j
+                        self.st.scan_image[r, n_occ] = kxy + kz
+                        n_occ += 1 if j >= 0 else 0
+            for q in range(n_occ):
+                kq = self.st.scan_image[r, q]
+                best, partner, best_k = self._test_cell(
+                    r, i, self.st.scan_first[r, q], t, xi, vi,
+                    ti.Vector([kq // 9 - 1, (kq // 3) % 3 - 1, kq % 3 - 1]), best, partner, best_k)
+        else:  # larger states: a branch per cell lets the core run ahead to the next loads
+            for ox in range(lo[0], hi[0] + 1):
+                nx, kx = _wrap(cc[0] + ox, M)
+                for oy in range(lo[1], hi[1] + 1):
+                    ny, ky = _wrap(cc[1] + oy, M)
+                    base = (nx * M + ny) * M
+                    for oz in range(lo[2], hi[2] + 1):
+                        nz, kz = _wrap(cc[2] + oz, M)
+                        j = self.st.head[r, base + nz]
+                        if j >= 0:
+                            best, partner, best_k = self._test_cell(
+                                r, i, j, t, xi, vi, ti.Vector([kx, ky, kz]), best, partner, best_k)
         self.st.col_t[r, i] = best
         self.st.ev_j[r, i] = partner
         if partner >= 0:
@@ -384,18 +421,15 @@ class EDMD:
         d = code // 2
         cc = cells.cell_coords(self.st.cell[r, i], M)
         cells.cell_remove(self.st, r, i)
-        if code % 2 == 1:
-            cc[d] += 1
-            if cc[d] == M:
-                cc[d] = 0
-                self.st.pos[r, i][d] = self.st.pos[r, i][d] - L
-                self.st.img[r, i][d] = self.st.img[r, i][d] + 1
-        else:
-            cc[d] -= 1
-            if cc[d] < 0:
-                cc[d] = M - 1
-                self.st.pos[r, i][d] = self.st.pos[r, i][d] + L
-                self.st.img[r, i][d] = self.st.img[r, i][d] - 1
+        cc[d] += 2 * (code % 2) - 1  # arithmetic, not a branch on the face's side (a coin flip)
+        if cc[d] == M:
+            cc[d] = 0
+            self.st.pos[r, i][d] = self.st.pos[r, i][d] - L
+            self.st.img[r, i][d] = self.st.img[r, i][d] + 1
+        elif cc[d] < 0:
+            cc[d] = M - 1
+            self.st.pos[r, i][d] = self.st.pos[r, i][d] + L
+            self.st.img[r, i][d] = self.st.img[r, i][d] - 1
         cells.cell_insert(self.st, r, i, cells.cell_linear(cc, M))
         self.st.n_cross[r] = self.st.n_cross[r] + 1
 

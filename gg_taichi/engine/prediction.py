@@ -38,12 +38,10 @@ def crossing_dt(x, v, lo, hi):
 
     Returns (dt, up) with up = 1 for the upper face.  Clamped at 0: a particle a
     round-off outside its cell crosses at once, which keeps cells consistent.
+    Selects, not branches: the sign of v is a coin flip from one event to the
+    next, so a branch on it is mispredicted half the time (issue 8).
     """
-    dt = INF
-    up = 0
-    if v > 0.0:
-        dt = ti.max((hi - x) / v, 0.0)
-        up = 1
-    elif v < 0.0:
-        dt = ti.max((lo - x) / v, 0.0)
-    return dt, up
+    moving = v != 0.0
+    bound = hi if v > 0.0 else lo
+    dt = ti.max((bound - x) / (v if moving else 1.0), 0.0)
+    return (dt if moving else INF), (1 if v > 0.0 else 0)

@@ -23,6 +23,9 @@ ev_j       (R, N)            i32      candidate partner (-1: none)
 ev_cnt     (R, N)            i32      partner's ``count`` when predicted (stale if changed)
 ev_k       (R, N) vec3       i32      partner image offset; tiny boxes (M < 3) only
 t_last     (R, N)            fp       time of the particle's last collision; TC model only
+scan_first (R, 27)           i32      first particles of the occupied cells of the scan in progress
+scan_image (R, 27)           i32      their image offsets, (kx + 1) 9 + (ky + 1) 3 + kz + 1;
+                                      both only where the scan gathers (N <= GATHER_MAX_N)
 heap       (R, N)            i32      binary min-heap of particles keyed by (ev_t, index)
 heap_t     (R, N)            fp       the key of each heap node (its particle's ev_t)
 hpos       (R, N)            i32      position of each particle in ``heap``
@@ -48,7 +51,8 @@ from ..backend import ti
 class State:
     """Allocates the fields listed in the module docstring."""
 
-    def __init__(self, replicas: int, n: int, cells_per_side: int, fp, tiny: bool, tc_model: bool = False):
+    def __init__(self, replicas: int, n: int, cells_per_side: int, fp, tiny: bool, tc_model: bool = False,
+                 gather: bool = False):
         R, N, M = replicas, n, cells_per_side
         self.R, self.N, self.M = R, N, M
         ivec = ti.types.vector(3, ti.i32)
@@ -75,6 +79,8 @@ class State:
         self.head = ti.field(ti.i32, shape=(R, M * M * M))
         self.ev_k = ti.field(ivec, shape=(R, N) if tiny else (1, 1))
         self.t_last = ti.field(fp, shape=(R, N) if tc_model else (1, 1))
+        self.scan_first = ti.field(ti.i32, shape=(R, 27) if gather else (1, 1))
+        self.scan_image = ti.field(ti.i32, shape=(R, 27) if gather else (1, 1))
         self.heap = ti.field(ti.i32, shape=(R, N))
         self.heap_t = ti.field(fp, shape=(R, N))
         self.hpos = ti.field(ti.i32, shape=(R, N))
@@ -89,4 +95,5 @@ class State:
         # records: hot 7 fp + 2 i32, event 2 fp + 4 i32, cold 4 i32; heap, heap_t,
         # hpos; then the per-cell list heads
         self.bytes_per_particle = ((7 * fpb + 8) + (2 * fpb + 16) + 16 + (fpb + 8)
-                                   + (12 if tiny else 0) + (fpb if tc_model else 0) + 4 * M**3 / N)
+                                   + (12 if tiny else 0) + (fpb if tc_model else 0) + 4 * M**3 / N
+                                   + (2 * 27 * 4 / N if gather else 0))

@@ -1,0 +1,102 @@
+"""The earliest-event reduction (gg_taichi/engine/scheduling.py): a binary min-heap keyed by
+(event time, particle index).
+
+The engine's tests see the heap only through the event order; here it is checked directly.
+After Floyd's build and after every one of many key changes (later, earlier, equal, and keys
+drawn from a few values so that ties are common), every node must hold its particle's key,
+``hpos`` must invert ``heap``, and every parent must come before its children in the
+lexicographic order, so the root is the earliest event with ties going to the lower index.
+"""
+
+import numpy as np
+import pytest
+
+from gg_taichi.backend import ti
+from gg_taichi.engine import scheduling
+
+
+@ti.data_oriented
+class _Heap:
+    """The four fields the scheduler touches, for one replica of n particles."""
+
+    def __init__(self, n):
+        self.n = n
+        self.heap = ti.field(ti.i32, shape=(1, n))
+        self.heap_t = ti.field(ti.f64, shape=(1, n))
+        self.hpos = ti.field(ti.i32, shape=(1, n))
+        self.ev_t = ti.field(ti.f64, shape=(1, n))
+
+    @ti.kernel
+    def build(self, keys: ti.types.ndarray()):
+        for _ in range(1):
+            for i in range(self.n):
+                self.ev_t[0, i] = keys[i]
+            scheduling.heap_build(self, 0, ti.static(self.n))
+
+    @ti.kernel
+    def update(self, who: ti.types.ndarray(), keys: ti.types.ndarray(), roots: ti.types.ndarray()):
+        """Change the keys one after another; roots[u] = the heap's top after change u."""
+        for _ in range(1):  # serial: the changes are applied in order
+            for u in range(who.shape[0]):
+                self.ev_t[0, who[u]] = keys[u]
+                scheduling.heap_update(self, 0, who[u], ti.static(self.n))
+                roots[u] = self.heap[0, 0]
+
+    def check(self):
+        heap, heap_t = self.heap.to_numpy()[0], self.heap_t.to_numpy()[0]
+        hpos, ev_t = self.hpos.to_numpy()[0], self.ev_t.to_numpy()[0]
+        n = self.n
+        assert np.array_equal(np.sort(heap), np.arange(n)), "heap is not a permutation"
+        assert np.array_equal(hpos[heap], np.arange(n)), "hpos does not invert heap"
+        assert np.array_equal(heap_t, ev_t[heap]), "a node does not hold its particle's key"
+        k = np.arange(1, n)
+        p = (k - 1) // 2
+        before = (heap_t[p] < heap_t[k]) | ((heap_t[p] == heap_t[k]) & (heap[p] < heap[k]))
+        assert before.all(), f"heap order broken at nodes {k[~before][:5]}"
+        return heap, ev_t
+
+
+def _earliest(ev_t):
+    """Index of the earliest key, the lowest index among equal ones."""
+    return int(np.lexsort((np.arange(len(ev_t)), ev_t))[0])
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 64, 1000])
+@pytest.mark.parametrize("ties", [False, True])
+def test_heap_order_after_build_and_every_update(n, ties):
+    rng = np.random.default_rng(1000 * n + ties)
+
+    def keys(size):
+        return rng.integers(0, 4, size).astype(np.float64) if ties else rng.exponential(1.0, size)
+
+    h = _Heap(n)
+    h.build(keys(n))
+    _, ev_t = h.check()
+    assert h.heap.to_numpy()[0, 0] == _earliest(ev_t)
+    for _ in range(5):  # batches of changes, the structure checked after each batch
+        who = rng.integers(0, n, 4 * n + 3).astype(np.int32)
+        new = keys(len(who))
+        roots = np.empty(len(who), np.int32)
+        ev = h.ev_t.to_numpy()[0]
+        h.update(who, new, roots)
+        for u in range(len(who)):  # the top after each single change
+            ev[who[u]] = new[u]
+            assert roots[u] == _earliest(ev), f"wrong top after change {u}"
+        _, ev_t = h.check()
+        assert np.array_equal(ev_t, ev)
+
+
+def test_pops_come_out_sorted():
+    """Repeatedly moving the top's key into the far future pops in (time, index) order,
+    the way the event loop consumes events."""
+    n = 200
+    rng = np.random.default_rng(7)
+    keys = rng.integers(0, 50, n).astype(np.float64)
+    h = _Heap(n)
+    h.build(keys)
+    popped = []
+    for _ in range(n):
+        top = int(h.heap.to_numpy()[0, 0])
+        popped.append(top)
+        h.update(np.array([top], np.int32), np.array([1e300]), np.empty(1, np.int32))
+    assert popped == list(np.lexsort((np.arange(n), keys)))
