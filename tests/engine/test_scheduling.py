@@ -61,7 +61,7 @@ def _earliest(ev_t):
     return int(np.lexsort((np.arange(len(ev_t)), ev_t))[0])
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 7, 64, 1000])
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6, 7, 21, 64, 1000])
 @pytest.mark.parametrize("ties", [False, True])
 def test_heap_order_after_build_and_every_update(n, ties):
     rng = np.random.default_rng(1000 * n + ties)
