@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import datasets, runner, specs
+from .files import atomic_output
 
 
 class RunStopped(RuntimeError):
@@ -245,13 +246,8 @@ def combine(paths, runs, sweep, out: Path) -> Path:
         ds = ds.assign_coords({key.replace(".", "_"): ("run", np.array(vals))})
     ds.attrs["sweep"] = ", ".join(sweep)
     ds.attrs["runs"] = ", ".join(str(p) for p in paths)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")  # the stale-temporary sweep knows this name
-    try:
+    with atomic_output(out) as tmp:  # interrupted or failed: no half-written combined dataset
         ds.to_netcdf(tmp)
-        tmp.replace(out)
-    except BaseException:  # interrupted or failed: no half-written combined dataset stays behind
-        tmp.unlink(missing_ok=True)
-        raise
     return out
 
 

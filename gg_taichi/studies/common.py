@@ -36,6 +36,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .. import specs
+from ..files import atomic_output
 
 README = "experiments/studies/README.md"
 
@@ -215,13 +216,8 @@ def write_dataset(out, *, study: str, spec_yaml: str, spec_hash: str, title: str
         **(attrs or {})})
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    try:
+    with atomic_output(out) as tmp:
         ds.to_netcdf(tmp)
-        tmp.replace(out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return out
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import runner, specs
+from ..files import atomic_output
 
 
 def _errors(spec, res, law):
@@ -83,9 +84,8 @@ def sbm_speed_error(spec, dts, out: Path, log=print) -> Path:
     ds["integrator"].attrs.update(units="1", long_name="integrator")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    ds.to_netcdf(tmp)
-    tmp.replace(out)
+    with atomic_output(out) as tmp:
+        ds.to_netcdf(tmp)
     return out
 
 
