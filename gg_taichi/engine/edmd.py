@@ -314,40 +314,33 @@ class EDMD:
                 if face // 2 == d:
                     lo[d] = side
                     hi[d] = side
-        if ti.static(self._gather):
-            # first the occupied cells, gathered without a branch per cell (85 % of cells
-            # are empty at phi = 0.07, and which ones is a coin flip for the branch
-            # predictor); then their particles.  Up to GATHER_MAX_N (issue 8, lever 20)
-            n_occ = 0
-            for ox in range(lo[0], hi[0] + 1):  # runtime loops: unrolling bloats compile time
-                nx, kx = _wrap(cc[0] + ox, M)
-                for oy in range(lo[1], hi[1] + 1):
-                    ny, ky = _wrap(cc[1] + oy, M)
-                    base = (nx * M + ny) * M
-                    kxy = (kx + 1) * 9 + (ky + 1) * 3 + 1
-                    for oz in range(lo[2], hi[2] + 1):
-                        nz, kz = _wrap(cc[2] + oz, M)
-                        j = self.st.head[r, base + nz]
+        # Up to GATHER_MAX_N the occupied cells are gathered first, without a branch per
+        # cell (85 % of cells are empty at phi = 0.07, and which ones is a coin flip for
+        # the branch predictor), and their particles tested after; larger states branch
+        # on each cell, which lets the core run ahead to the next loads (issue 8, lever 20)
+        n_occ = 0
+        for ox in range(lo[0], hi[0] + 1):  # runtime loops: unrolling bloats compile time
+            nx, kx = _wrap(cc[0] + ox, M)
+            for oy in range(lo[1], hi[1] + 1):
+                ny, ky = _wrap(cc[1] + oy, M)
+                base = (nx * M + ny) * M
+                kxy = (kx + 1) * 9 + (ky + 1) * 3 + 1
+                for oz in range(lo[2], hi[2] + 1):
+                    nz, kz = _wrap(cc[2] + oz, M)
+                    j = self.st.head[r, base + nz]
+                    if ti.static(self._gather):
                         self.st.scan_first[r, n_occ] = j
                         self.st.scan_image[r, n_occ] = kxy + kz
                         n_occ += 1 if j >= 0 else 0
+                    elif j >= 0:
+                        best, partner, best_k = self._test_cell(
+                            r, i, j, t, xi, vi, ti.Vector([kx, ky, kz]), best, partner, best_k)
+        if ti.static(self._gather):
             for q in range(n_occ):
                 kq = self.st.scan_image[r, q]
                 best, partner, best_k = self._test_cell(
                     r, i, self.st.scan_first[r, q], t, xi, vi,
                     ti.Vector([kq // 9 - 1, (kq // 3) % 3 - 1, kq % 3 - 1]), best, partner, best_k)
-        else:  # larger states: a branch per cell lets the core run ahead to the next loads
-            for ox in range(lo[0], hi[0] + 1):
-                nx, kx = _wrap(cc[0] + ox, M)
-                for oy in range(lo[1], hi[1] + 1):
-                    ny, ky = _wrap(cc[1] + oy, M)
-                    base = (nx * M + ny) * M
-                    for oz in range(lo[2], hi[2] + 1):
-                        nz, kz = _wrap(cc[2] + oz, M)
-                        j = self.st.head[r, base + nz]
-                        if j >= 0:
-                            best, partner, best_k = self._test_cell(
-                                r, i, j, t, xi, vi, ti.Vector([kx, ky, kz]), best, partner, best_k)
         self.st.col_t[r, i] = best
         self.st.ev_j[r, i] = partner
         if partner >= 0:
