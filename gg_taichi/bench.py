@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import atomic_write
+from .files import OutputError, atomic_write, check_outputs
 
 PHI_PAPER_L_PER_N13 = 40.0 / 1000 ** (1 / 3)  # L = 40 for N = 1000: phi = 0.0654
 
@@ -267,6 +267,11 @@ def main(argv=None) -> int:
         return 0
     if a.repeats < 1:
         print("gg-taichi bench: --repeats must be >= 1", file=sys.stderr)
+        return 2
+    try:  # before minutes of measuring: the JSON may replace only an earlier bench JSON
+        check_outputs([("-o", a.out, "bench")])
+    except OutputError as exc:
+        print(f"gg-taichi bench: {exc}", file=sys.stderr)
         return 2
     doc = run(a.cases, a.repeats, cell_factor, Path(a.out))
     print(table(doc))

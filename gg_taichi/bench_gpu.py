@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import atomic_write
+from .files import OutputError, atomic_write, check_outputs
 
 SCENE = dict(n=1000, box_length=40.0, restitution=0.8, temperature=1.0, seed=2015)
 
@@ -134,6 +134,11 @@ def main(argv=None) -> int:
     if min(a.replicas, a.baseline_replicas) < 2 or a.t_end <= 0 or a.samples < 2:
         print("gg-taichi bench-gpu: --replicas and --baseline-replicas must be >= 2, --t-end > 0, "
               "--samples >= 2", file=sys.stderr)
+        return 2
+    try:  # before minutes of measuring: the JSON may replace only an earlier bench-gpu JSON
+        check_outputs([("-o", a.out, "bench-gpu")])
+    except OutputError as exc:
+        print(f"gg-taichi bench-gpu: {exc}", file=sys.stderr)
         return 2
     try:
         doc = run(a.arch, a.replicas, a.baseline_replicas, a.t_end, a.samples, Path(a.out))

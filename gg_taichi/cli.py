@@ -10,7 +10,8 @@ Examples::
 
 Exit codes: 0 ok; 2 bad input (one line on stderr naming the key or file and
 what to do); 3 the run stopped for a physical reason (dataset kept, marked
-incomplete); 4 report checks failed under --strict; 130 interrupted.
+incomplete); 4 under report --strict, a failed check or an incomplete run (inconclusive
+checks pass); 130 interrupted.
 
 ``run`` checks the dataset path before anything is written: it must not be a
 folder, lie under a file, or name an existing file that is not a gg-taichi
@@ -32,6 +33,9 @@ def _fail(msg: str, code: int = EXIT_INPUT) -> int:
 def _parser():
     p = argparse.ArgumentParser(prog="gg-taichi", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"gg-taichi {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     r = sub.add_parser("run", help="run a spec into a netCDF dataset",
                        description="Run SPEC (YAML) into a dataset. Example: gg-taichi run "
@@ -52,7 +56,8 @@ def _parser():
     rp.add_argument("datasets", nargs="+", metavar="DATASET")
     rp.add_argument("-o", "--out", required=True, help="HTML file (reports/index.html is updated beside it)")
     rp.add_argument("--json", help="also write the checks as JSON")
-    rp.add_argument("--strict", action="store_true", help="exit 4 if any check fails")
+    rp.add_argument("--strict", action="store_true",
+                    help="exit 4 if the verdict is fail or incomplete (inconclusive passes)")
     rp.add_argument("--bench", metavar="BENCH_JSON",
                     help="add the performance page from a `make bench` JSON (bench-results/bench.json); "
                          "a .json among the DATASETs does the same")
@@ -72,15 +77,17 @@ def _parser():
 
 def _report(args) -> int:
     from . import report
+    from .files import OutputError
 
     try:
         out, verdict = report.write_report(args.datasets, args.out, args.json, bench=args.bench)
-    except report.ReportError as exc:
+    except (report.ReportError, OutputError) as exc:
         return _fail(str(exc))
     except OSError as exc:
         return _fail(f"{exc.filename or args.out}: {exc.strerror or exc}; check the path")
     print(f"wrote: {out} (verdict: {verdict})", file=sys.stderr)
-    return EXIT_STRICT if (args.strict and verdict == "fail") else EXIT_OK
+    # inconclusive checks are not failures; a run that stopped short of its spec is
+    return EXIT_STRICT if (args.strict and verdict in ("fail", "incomplete")) else EXIT_OK
 
 
 def _interrupt(signum, frame):
@@ -125,7 +132,7 @@ def _study(args) -> int:
         study, scene, fn = studies.load_study(args.spec)
         if args.dt is not None and study.study != "sbm-speed-error":
             return _fail(f"--dt: only for the sbm-speed-error study ({args.spec} is {study.study}); drop --dt")
-        studies.check_output(args.out)
+        studies.check_output(args.out, [args.spec])
         signal.signal(signal.SIGTERM, _interrupt)
         opts = {"dt": args.dt} if args.dt is not None else {}
         fn(study, scene, args.out, log=log, source=args.spec, **opts)

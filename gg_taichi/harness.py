@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import datasets, runner, specs
-from .files import atomic_output
+from .files import OutputError, atomic_output, check_outputs
 
 
 class RunStopped(RuntimeError):
@@ -29,7 +29,8 @@ def default_output(spec, out_dir="data") -> Path:
 def check_writable(path: Path) -> None:
     """Refuse (SpecError, one line) a dataset path that cannot be written, creating nothing.
 
-    The path must not be a folder or an existing file other than a gg-taichi dataset, and
+    The path must not be a folder or an existing file other than a gg-taichi dataset
+    (:func:`gg_taichi.files.check_outputs`), and
     the nearest existing folder above it must take a new file (probed with an empty file,
     removed at once: root bypasses permission bits, so the probe is the real test).
     """
@@ -47,9 +48,10 @@ def check_writable(path: Path) -> None:
     except OSError as exc:
         raise specs.SpecError(f"{path}: the folder {existing} is not writable ({exc.strerror}); "
                               "choose another -o path") from None
-    if path.exists() and not _is_dataset(path):
-        raise specs.SpecError(f"{path}: exists and is not a gg-taichi dataset; remove it or choose "
-                              "another -o path (a run never overwrites other files)")
+    try:  # an existing file: only an earlier dataset may be replaced (gg_taichi.files)
+        check_outputs([("-o", path, "dataset")])
+    except OutputError as exc:
+        raise specs.SpecError(str(exc)) from None
 
 
 def _make_folder(path: Path) -> None:
@@ -60,19 +62,15 @@ def _make_folder(path: Path) -> None:
                               "choose another -o path") from None
 
 
-def _is_dataset(path: Path) -> bool:
-    """A netCDF file with gg-taichi's spec_hash attribute (complete or not)."""
-    import netCDF4
-
-    try:
-        with netCDF4.Dataset(path) as nc:
-            return hasattr(nc, "spec_hash")
-    except OSError:
-        return False
-
-
 class _Progress:
-    """Fraction of simulated time on a log scale; tqdm on a terminal, plain lines otherwise."""
+    """Progress of one run: the fraction of simulated time on a log scale; tqdm on a terminal, plain
+    lines otherwise.
+
+    The rate shown is the engine's own (work / seconds in its loop, compile and sampling I/O excluded):
+    collisions/s for EDMD, particle-steps/s for the SBM.  The ETA is fitted to the work done so far: a
+    straight line through (wall time, log-time fraction) over the latter half of the samples, so a run
+    whose cost per decade changes is not extrapolated from its first seconds.
+    """
 
     def __init__(self, spec, enabled: bool):
         self.t_end = spec.sampling.t_end
@@ -80,34 +78,58 @@ class _Progress:
         self.enabled = enabled
         self.bar = None
         self.last_line = 0.0
-        self.t0 = time.perf_counter()
+        self.t0 = None  # the clock starts at the first sample: the compile is not run time
+        self.history = []  # (wall s since the first sample, fraction)
         self.name = spec.name
-        if enabled and sys.stderr.isatty():
-            from tqdm import tqdm
+        self.unit = "particle-steps/s" if spec.model == "sbm" else "collisions/s"
+        self.tty = sys.stderr.isatty()
 
-            self.bar = tqdm(total=1000, desc=spec.name, unit="‰", leave=False,
-                            bar_format="{desc}: {percentage:3.0f}% (log t) |{bar}| {elapsed}<{remaining} {postfix}")
+    def compiling(self) -> None:
+        if self.enabled:
+            print(f"{self.name}: compiling kernels (seconds to tens of seconds the first time on a machine; "
+                  "Taichi's offline cache makes later runs start faster)", file=sys.stderr, flush=True)
 
     def fraction(self, t: float) -> float:
         if t <= self.t_min:
             return 0.0
         return min(1.0, math.log(t / self.t_min) / math.log(self.t_end / self.t_min))
 
-    def __call__(self, t: float, n_collisions: int = 0) -> None:
+    def eta(self) -> float:
+        """Seconds left: (1 - f) over the slope of f against wall time in the latter half of the run so far."""
+        pts = self.history[len(self.history) // 2:]
+        if len(pts) < 2:
+            return float("nan")
+        w, f = np.array(pts).T
+        if np.ptp(w) <= 0 or np.ptp(f) <= 0:
+            return float("nan")
+        slope = np.polyfit(w, f, 1)[0]
+        return float((1.0 - f[-1]) / slope) if slope > 0 else float("nan")
+
+    def __call__(self, t: float, work: int = 0, loop_s: float = 0.0) -> None:
         if not self.enabled:
             return
+        now = time.perf_counter()
+        if self.t0 is None:
+            self.t0 = now
         f = self.fraction(t)
-        elapsed = time.perf_counter() - self.t0
-        rate = n_collisions / max(elapsed, 1e-9)
-        if self.bar is not None:
+        elapsed = now - self.t0
+        self.history.append((elapsed, f))
+        rate = f"{work / loop_s:.3g} {self.unit}" if loop_s > 0 and work > 0 else f"- {self.unit}"
+        eta = self.eta()
+        eta_text = f"ETA {eta:.0f} s" if math.isfinite(eta) else "ETA after a few samples"
+        if self.tty:
+            if self.bar is None:
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=1000, desc=self.name, unit="‰", leave=False,
+                                bar_format="{desc}: {percentage:3.0f}% (log t) |{bar}| {elapsed} {postfix}")
             self.bar.n = int(1000 * f)
-            self.bar.set_postfix_str(f"{rate:.3g} coll/s", refresh=False)
+            self.bar.set_postfix_str(f"{rate}, {eta_text}", refresh=False)
             self.bar.refresh()
-        elif time.perf_counter() - self.last_line > 10.0 or f >= 1.0:
-            self.last_line = time.perf_counter()
-            eta = elapsed * (1 - f) / f if f > 0 else float("nan")
-            print(f"{self.name}: t = {t:.4g} ({100 * f:.0f}% of log time), {rate:.3g} collisions/s, "
-                  f"{elapsed:.0f} s elapsed, ETA {eta:.0f} s", file=sys.stderr, flush=True)
+        elif now - self.last_line > 10.0 or f >= 1.0:
+            self.last_line = now
+            print(f"{self.name}: t = {t:.4g} ({100 * f:.0f}% of log time), {rate} (engine loop), "
+                  f"{elapsed:.0f} s elapsed, {eta_text}", file=sys.stderr, flush=True)
 
     def close(self):
         if self.bar is not None:

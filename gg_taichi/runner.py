@@ -204,8 +204,10 @@ def run_task(spec_yaml: str, start: int, count: int, arch: str | None = None,
     """Run replicas [start, start+count) of the spec given as YAML text.
 
     Picklable entry point for Dask workers: the spec travels as YAML and each
-    worker process initialises its Taichi backend once.  ``progress(t, n_collisions)`` is
-    called after each sample with the total collisions so far, if given.  With ``uniform_sink(start, k0,
+    worker process initialises its Taichi backend once.  ``progress(t, work, loop_s)`` is
+    called after each sample, if given, with the work so far (collisions of EDMD, particle-steps of
+    the SBM) and the seconds spent in the engine's loop (compile and sampling I/O excluded).  Before
+    the first compile it is called once as ``progress.compiling()`` when it has that method.  With ``uniform_sink(start, k0,
     block)`` the uniform-grid positions stream out in blocks of
     :data:`UNIFORM_BLOCK` samples (block: (count, n, N, 3), samples k0..k0+n-1)
     instead of being held until the end.
@@ -216,6 +218,8 @@ def run_task(spec_yaml: str, start: int, count: int, arch: str | None = None,
     info = ensure_backend(spec, arch)
     if spec.model == "sbm":
         return _run_sbm_task(spec, start, count, info, progress, uniform_sink)
+    if hasattr(progress, "compiling"):
+        progress.compiling()
     eng = engine_for(spec, count)
     eng.initialize(spec.initial.temperature, spec.initial.placement, spec.seed, replica_offset=start)
     rec = _Recorder(spec, start, count, spec.system.n_particles, spec.system.mass, uniform_sink)
@@ -227,7 +231,7 @@ def run_task(spec_yaml: str, start: int, count: int, arch: str | None = None,
         for k, s in enumerate(eng.sample(rec.grid)):
             rec.record(k, s.position, s.velocity, s.n_collisions, s.n_events, s.virial)
             if progress is not None:
-                progress(s.time, int(s.n_collisions.sum()))
+                progress(s.time, int(s.n_collisions.sum()), eng.stats.wall_s)
     except CollapseError as exc:
         incomplete = str(exc)
     return rec.result(time.perf_counter() - w0, info, incomplete,
@@ -254,6 +258,8 @@ def _run_sbm_task(spec, start, count, info, progress, uniform_sink) -> TaskResul
     """
     from . import sbm as sbm_mod
 
+    if hasattr(progress, "compiling"):
+        progress.compiling()
     sb = spec.sbm
     law = sbm_mod.law_from_spec(sb)
     model = sbm_mod.SBM(count, sb.n_particles, sb.integrator)
@@ -273,6 +279,6 @@ def _run_sbm_task(spec, start, count, info, progress, uniform_sink) -> TaskResul
         t_prev = t
         rec.record(k, x, v, zero, zero + model.step)
         if progress is not None:
-            progress(float(t), 0)
+            progress(float(t), int(model.step) * count * sb.n_particles, loop_s)
     return rec.result(time.perf_counter() - w0, info, None,
                       {"event_loop_s": loop_s, "particle_steps": int(model.step) * count * sb.n_particles})

@@ -999,6 +999,21 @@ def _normalize_sweep(raw: Any) -> Optional[dict[str, list[Any]]]:
 _SCENE_KEYS = ("system", "restitution", "initial")
 
 
+class Expect(_Block):
+    """What the spec's author expects of the run: read by the report, never by the engine."""
+
+    stop: Annotated[Literal["none", "collapse"], _choice("none", "collapse")] = Field(
+        "none",
+        description="collapse: the run is meant to stop for a physical reason (exit 3, a hard case);"
+        " its report then passes only if the stop is detected cleanly",
+    )
+
+
+#: top-level keys added after datasets were first written: left out of spec_hash while unset,
+#: so that adding them to the schema does not invalidate every cached dataset
+_HASH_OMIT_UNSET = ("expect",)
+
+
 class Spec(_Block):
     """One validated experiment spec (see experiments/README.md for every key)."""
 
@@ -1035,6 +1050,9 @@ class Spec(_Block):
     ] = Field(description="master seed, e.g. seed: 2015")
     backend: Backend = Field(default_factory=Backend, description="Taichi backend")
     engine: Optional[Engine] = Field(None, description="optional EDMD engine knobs")
+    expect: Optional[Expect] = Field(
+        None, description="the expected outcome, e.g. expect: {stop: collapse} for a hard case"
+    )
     sweep: Optional[dict[str, list[Any]]] = Field(
         None, description="dotted key paths to lists of values (Cartesian product)"
     )
@@ -1587,9 +1605,14 @@ def expand_sweep(spec: Spec) -> list[Spec]:
 
 def spec_hash(spec: Spec) -> str:
     """sha256 (hex) of the canonical JSON of the whole validated spec (defaults filled in,
-    unset optional keys as null, keys sorted, nothing excluded)."""
+    unset optional keys as null, keys sorted; only the later keys of ``_HASH_OMIT_UNSET`` are
+    left out while unset)."""
+    data = spec.model_dump(mode="json")
+    for key in _HASH_OMIT_UNSET:
+        if data.get(key) is None:
+            data.pop(key, None)
     payload = json.dumps(
-        spec.model_dump(mode="json"),
+        data,
         sort_keys=True,
         separators=(",", ":"),
         ensure_ascii=True,

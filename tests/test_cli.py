@@ -38,6 +38,24 @@ def test_help_has_examples():
         assert o.returncode == 0 and "Example" in o.stdout
 
 
+def test_version():
+    from gg_taichi import __version__
+
+    out = cli("--version")
+    assert out.returncode == 0 and out.stdout.strip() == f"gg-taichi {__version__}", out
+
+
+def test_readme_python_example_runs_as_written():
+    """experiments/README.md's first Python block, run from the repository root."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    code = re.search(r"```python\n(.*?)```", (root / "experiments" / "README.md").read_text(), re.S).group(1)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root, timeout=120)
+    assert out.returncode == 0 and out.stdout.startswith("fig2-constant-eps "), out.stderr
+
+
 def test_check_ok(tmp_path):
     out = cli("check", str(write(tmp_path, GOOD)))
     assert out.returncode == 0 and out.stdout.startswith("ok: tiny")

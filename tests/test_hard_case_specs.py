@@ -69,4 +69,6 @@ def test_hard_case(name, tmp_path):
         assert k in checks and checks[k].verdict == "pass", (k, checks.get(k))
     # and the page renders (figures of odd data: N = 1 has no gap, a collapse ends early)
     page, verdict = report.write_report([out], tmp_path / f"{name}.html")
-    assert verdict == "pass" and page.stat().st_size > 10_000
+    # the checks a case exists for pass (above); others may be undecided at 2-4 replicas, never failed, and a
+    # declared stop (collapse-eps0.2: expect: {stop: collapse}) is the case's outcome, not an incomplete run
+    assert verdict in ("pass", "inconclusive") and page.stat().st_size > 10_000, verdict

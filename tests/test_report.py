@@ -105,7 +105,10 @@ def test_not_a_dataset_is_one_line_exit_2(tmp_path):
 
 def test_full_tamsd_fit_passes_then_fails_on_a_distorted_curve(good, tmp_path):
     assert verdicts(good)["tamsd-full-fit"].verdict == "pass"
-    # a TAMSD growing like Delta^1.3 instead of ~Delta is not an S1-S3 curve
-    bad = _altered(good, tmp_path, tamsd=lambda ds: ds.tamsd * (ds.lag / ds.lag.max()) ** 0.3,
-                   tamsd_sem=lambda ds: ds.tamsd_sem * (ds.lag / ds.lag.max()) ** 0.3)
-    assert verdicts(bad)["tamsd-full-fit"].verdict == "fail"
+    # a TAMSD growing like Delta^1.3 or Delta^1.6 instead of ~Delta is not an S1-S3 curve: never a pass. On
+    # this small scene its pulls (errors from 4 replicas) lie between the 3-sigma and the 9.2-sigma Student-t
+    # levels, so the check cannot call it a failure either: inconclusive (on the paper scene, fail)
+    for p, allowed in ((0.3, ("fail", "inconclusive")), (0.6, ("fail", "inconclusive"))):
+        bad = _altered(good, tmp_path, tamsd=lambda ds: ds.tamsd * (ds.lag / ds.lag.max()) ** p,
+                       tamsd_sem=lambda ds: ds.tamsd_sem * (ds.lag / ds.lag.max()) ** p)
+        assert verdicts(bad)["tamsd-full-fit"].verdict in allowed, (p, verdicts(bad)["tamsd-full-fit"])

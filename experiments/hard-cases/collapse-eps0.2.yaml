@@ -16,3 +16,4 @@ engine: {max_events_per_particle_per_time: 1.0e4}
 replicas: 2
 seed: 1
 backend: {arch: cpu, precision: f64}
+expect: {stop: collapse}  # the report passes it only if the stop is detected cleanly

@@ -733,9 +733,12 @@ class EDMD:
                     fast = busy & (rate > self.max_event_rate)
                     if fast.any():
                         k = int(np.argmax(fast))
+                        what = (f"{rate[k]:.3g} events per particle per unit time at t = {after[k]:.6g} exceed"
+                                if np.isfinite(rate[k]) else
+                                f"{int(now[k] - events[k])} events ran without time advancing at t = "
+                                f"{after[k]:.6g}, beyond")
                         raise CollapseError(
-                            f"{rate[k]:.3g} events per particle per unit time at t = {after[k]:.6g} exceed "
-                            f"engine.max_events_per_particle_per_time = {self.max_event_rate:g} "
+                            f"{what} engine.max_events_per_particle_per_time = {self.max_event_rate:g} "
                             f"(inelastic collapse); {COLLAPSE_REMEDY}")
                 stalled = busy & (after <= before)
                 if stalled.any():

@@ -16,13 +16,20 @@ import math
 
 import numpy as np
 
-from .common import (Check, finite_times, hypot3, is_elastic, is_viscoelastic, kinetic, level_text, mean_sem,
-                     not_applicable, scene, sigma_level, slope_jackknife, verdict, visco)
+from .common import (Check, agree, decide, finite_times, hypot3, is_elastic, is_viscoelastic, kinetic, level_text,
+                     mean_sem, not_applicable, remedy_text, replicas_until, scene, sigma_level, slope_jackknife, t_quantile,
+                     visco, with_note)
 from .homogeneity import check_hcs, homogeneity
 from .io import is_study
 
 HAFF_MODEL_ACCURACY = 0.03   # Enskog chi + first Sonine order at low density (measured 1.7 % at phi = 0.065)
 EXPONENT_ACCURACY = 0.1      # finite-window curvature of the local exponents (issue 4 acceptance)
+TAU_V_MODEL_ACCURACY = math.hypot(HAFF_MODEL_ACCURACY, HAFF_MODEL_ACCURACY)  # beta = tau0/tau_v: two 3 % theories
+
+
+def _finite(x) -> float:
+    """An error bar, 0 where none could be estimated (one replica: NaN)."""
+    return 0.0 if x is None or not math.isfinite(x) else float(x)
 
 
 # ------------------------------------------------------------------ Haff's law
@@ -44,13 +51,13 @@ def check_haff(ds, spec, kp, hom) -> Check:
     fit = fit_haff(ds.time.values[:k], ds.temperature.values[:, :k], t_min=t_min, t_max=t_max)
     tau0, err = fit["tau0"], fit.error("tau0")
     R = ds.temperature.shape[0]
-    tol = hypot3(err, HAFF_MODEL_ACCURACY * kp.tau0, R)
-    return Check("haff-law", verdict(abs(tau0 - kp.tau0) <= tol), expected=kp.tau0, measured=tau0, error=err,
+    v, tol, note = agree(tau0 - kp.tau0, err, HAFF_MODEL_ACCURACY * kp.tau0, R)
+    return Check("haff-law", v, expected=kp.tau0, measured=tau0, error=err,
                  tolerance=tol,
-                 reason=(f"tau0 from OLS of T^-1/2 vs t over t in [{fit.window[0]:.3g}, {fit.window[1]:.3g}] "
+                 reason=with_note(f"tau0 from OLS of T^-1/2 vs t over t in [{fit.window[0]:.3g}, {fit.window[1]:.3g}] "
                          "(2 tau_c to 100 tau0, cut at an HCS breakdown), jackknife over replicas; tolerance "
                          f"{level_text(R)} (+) 3 % kinetic-theory accuracy (Enskog chi, Sonine a2; measured offset "
-                         "1.7 % at phi = 0.065)"))
+                         "1.7 % at phi = 0.065)", note))
 
 
 def local_tau0(t, T, T0):
@@ -96,19 +103,18 @@ def check_haff_local(ds, spec, kp, hom) -> Check:
     # 5 % of tau0 (the acceptance), widened by the interval's own noise: the two-sided 3-sigma level
     # (p = 0.27 %) shared out over the intervals (Bonferroni), as a Student-t quantile with R - 1 degrees
     # of freedom since sigma is a jackknife estimate from R replicas
-    from scipy import stats
-
-    q = float(stats.t.ppf(1 - 0.0027 / (2 * len(loc)), R - 1)) if R >= 2 else 0.0
+    q = t_quantile(1 - 0.0027 / (2 * len(loc)), R - 1) if R >= 2 else 0.0
     tol = np.hypot(0.05, q * err / fit["tau0"])
     worst = int(np.argmax(dev - tol))
-    return Check(name, verdict(bool(np.all(dev <= tol))), expected=fit["tau0"], measured=float(loc[worst]),
+    v, note = decide(lambda k: bool(np.all(dev <= np.hypot(0.05, k * err / fit["tau0"]))), R, n_tests=len(loc))
+    return Check(name, v, expected=fit["tau0"], measured=float(loc[worst]),
                  error=float(err[worst]), tolerance=float(tol[worst] * fit["tau0"]),
-                 reason=(f"tau0 from each pair of consecutive samples (dt / d sqrt(T0/T), Eq. 1) over t in "
+                 reason=with_note(f"tau0 from each pair of consecutive samples (dt / d sqrt(T0/T), Eq. 1) over t in "
                          f"[{tt[0]:.3g}, {tt[-1]:.3g}] ({len(loc)} intervals, T falls to "
                          f"{TT[:, -1].mean() / T0:.2g} T0) against tau0 = {fit['tau0']:.4g} fitted over "
                          f"[{fit.window[0]:.3g}, {fit.window[1]:.3g}] (theory {kp.tau0:.4g}); shown: the worst "
                          f"interval, t = {tt[worst]:.3g}; tolerance 5 % (+) {q:.3g} sigma of that interval (jackknife over {R} replicas; 3-sigma level "
-                         "Bonferroni-shared over the intervals, Student t)"))
+                         "Bonferroni-shared over the intervals, Student t)", note))
 
 
 # ------------------------------------------------------------------ velocity correlations, log MSD
@@ -136,16 +142,29 @@ def check_tau_v(ds, spec, kp, hom) -> Check:
     if gate:
         return gate
     betas = {k: kp.tau0 / v for k, v in kp.tau_v_candidates.items()}
-    others = sorted(abs(b - fit["beta"]) for k, b in betas.items() if k != name)
-    # the verdict: the closest candidate is resolved from the next one by the data
-    R = ds.velocity.shape[0]
-    ok = others[0] > sigma_level(R) * fit.error("beta")
-    return Check("tau-v-candidate", verdict(ok), expected=betas[name], measured=fit["beta"],
-                 error=fit.error("beta"), tolerance=f"next candidate > {level_text(R)} away",
-                 reason=(f"beta = tau0/tau_v(0) from the decay of <v(0).v(t2)> (Eq. 5) over t2 in "
-                         f"[{fit.window[0]:.3g}, {fit.window[1]:.3g}] with tau0 from kinetic theory; "
-                         "candidates: " + ", ".join(f"{k} {b:.3g}" for k, b in betas.items()) +
-                         f"; supported: {name}"))
+    nearest = sorted((abs(b - fit["beta"]), k) for k, b in betas.items() if k != name)[0]
+    beta, err, R = fit["beta"], _finite(fit.error("beta")), ds.velocity.shape[0]
+    model = TAU_V_MODEL_ACCURACY * betas[name]
+    # first the physics: the measured beta must agree with some candidate (else the correlations are wrong);
+    # then the power: the data must tell that candidate from the next one, else the check cannot decide
+    v, note = decide(lambda k: abs(beta - betas[name]) <= math.hypot(k * err, model), R)
+    if v == "pass":
+        v, note = decide(lambda k: nearest[0] > k * err, R)
+        if v == "fail":
+            need = replicas_until(lambda kf, kt: nearest[0] > kt * err, R)
+            v, note = "inconclusive", (f"inconclusive: the data do not tell '{name}' ({betas[name]:.3g}) from "
+                                       f"'{nearest[1]}' ({betas[nearest[1]]:.3g}) at {level_text(R)}; "
+                                       f"{remedy_text(need)}")
+    elif v == "fail":
+        note = f"beta is {abs(beta - betas[name]) / max(err, 1e-300):.3g} sigma from the nearest candidate '{name}'"
+    return Check("tau-v-candidate", v, expected=betas[name], measured=beta, error=fit.error("beta"),
+                 tolerance=f"within {level_text(R)} (+) {100 * TAU_V_MODEL_ACCURACY:.2g} % of a candidate, "
+                           f"the next > {level_text(R)} away",
+                 reason=with_note(f"beta = tau0/tau_v(0) from the decay of <v(0).v(t2)> (Eq. 5) over t2 in "
+                                  f"[{fit.window[0]:.3g}, {fit.window[1]:.3g}] with tau0 from kinetic theory; "
+                                  "candidates: " + ", ".join(f"{k} {b:.3g}" for k, b in betas.items()) +
+                                  f"; supported: {name}; agreement within {100 * TAU_V_MODEL_ACCURACY:.2g} % "
+                                  "(kinetic-theory accuracy of tau0 and of tau_v, 3 % each, in quadrature)", note))
 
 
 def check_log_msd(ds, spec, kp, hom) -> Check:
@@ -176,16 +195,17 @@ def check_log_msd(ds, spec, kp, hom) -> Check:
     log_fit = fit_log_law(t[w], mean[w], sem_w)
     pow_fit = fit_power_law(t[w], mean[w], sem_w)
     log_better = log_fit.chi2_red < pow_fit.chi2_red
-    tol = hypot3(s.error("slope"), 0.10 * cands[best], R2.shape[0])
-    ok = abs(s["slope"] - cands[best]) <= tol and log_better
-    return Check("log-msd", verdict(ok), expected=cands[best], measured=s["slope"], error=s.error("slope"),
+    v, tol, note = agree(s["slope"] - cands[best], s.error("slope"), 0.10 * cands[best], R2.shape[0])
+    if not log_better:
+        v, note = "fail", ""
+    return Check("log-msd", v, expected=cands[best], measured=s["slope"], error=s.error("slope"),
                  tolerance=tol,
-                 reason=(f"slope of <R^2> vs ln t for t >= 30 tau0 against 6 D0 tau0 with tau_v '{best}' "
+                 reason=with_note(f"slope of <R^2> vs ln t for t >= 30 tau0 against 6 D0 tau0 with tau_v '{best}' "
                          f"({'supported by the velocity correlations' if supported else 'nearest'}) "
                          "(candidates: " + ", ".join(f"{n} {v:.4g}" for n, v in cands.items()) + "); "
                          f"chi2/dof log law {log_fit.chi2_red:.3g} vs power law {pow_fit.chi2_red:.3g} "
                          f"({'log law better' if log_better else 'a power law fits better: not logarithmic'}); "
-                         f"tolerance {level_text(R2.shape[0])} (+) 10 % (issue 4 acceptance)"))
+                         f"tolerance {level_text(R2.shape[0])} (+) 10 % (issue 4 acceptance)", note))
 
 
 # ------------------------------------------------------------------ time-averaged MSD, constant eps
@@ -210,12 +230,12 @@ def check_tamsd_delta_over_t(ds, spec, kp, hom) -> list[Check]:
                                   f"needs >= 3 lags in [10 tau0, t/10] = [{10 * kp.tau0:.3g}, {t / 10:.3g}]"))
     else:
         e, err = slope_jackknife(lags, per[:, -1, :], m)
-        tol = hypot3(err, EXPONENT_ACCURACY, per.shape[0])
-        out.append(Check("tamsd-delta-over-t", verdict(abs(e - 1) <= tol), expected=1.0, measured=e, error=err,
+        v, tol, note = agree(e - 1, err, EXPONENT_ACCURACY, per.shape[0])
+        out.append(Check("tamsd-delta-over-t", v, expected=1.0, measured=e, error=err,
                          tolerance=tol,
-                         reason=(f"d ln<delta^2>/d ln Delta at t = {t:.3g} over Delta in [10 tau0, t/10]; "
+                         reason=with_note(f"d ln<delta^2>/d ln Delta at t = {t:.3g} over Delta in [10 tau0, t/10]; "
                                  f"jackknife over replicas; tolerance {level_text(per.shape[0])} (+) 0.1 (issue 4 "
-                                 "acceptance)")))
+                                 "acceptance)", note)))
     # aging: exponent in t at a fixed lag tau0 << Delta
     j = int(np.argmin(np.abs(lags - 10 * kp.tau0)))
     mt = lengths >= 10 * lags[j]
@@ -223,11 +243,11 @@ def check_tamsd_delta_over_t(ds, spec, kp, hom) -> list[Check]:
         out.append(not_applicable("tamsd-aging", "needs >= 3 lengths t >= 10 Delta"))
     else:
         e, err = slope_jackknife(lengths, per[:, :, j], mt)
-        tol = hypot3(err, EXPONENT_ACCURACY, per.shape[0])
-        out.append(Check("tamsd-aging", verdict(abs(e + 1) <= tol), expected=-1.0, measured=e, error=err,
+        v, tol, note = agree(e + 1, err, EXPONENT_ACCURACY, per.shape[0])
+        out.append(Check("tamsd-aging", v, expected=-1.0, measured=e, error=err,
                          tolerance=tol,
-                         reason=(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} over t >= 10 Delta; "
-                                 f"jackknife over replicas; tolerance {level_text(per.shape[0])} (+) 0.1")))
+                         reason=with_note(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} over t >= 10 Delta; "
+                                 f"jackknife over replicas; tolerance {level_text(per.shape[0])} (+) 0.1", note)))
     return out
 
 
@@ -247,12 +267,15 @@ def check_tamsd_full(ds, spec, kp, hom) -> Check:
     ok_pts = np.isfinite(y) & np.isfinite(e) & (e > 0)
     pull = np.abs(y[ok_pts] - theory_tamsd(lags[ok_pts], t_len, *fit.values)) / e[ok_pts]
     p = fit.params
-    return Check("tamsd-full-fit", verdict(pull.max() <= 3.0), expected="max |pull| <= 3",
+    # the pulls' errors are the TAMSD's SE: over replicas when R >= 2 (Student t), else over particles
+    R = ds.tamsd_replica.shape[0] if "tamsd_replica" in ds else None
+    v, note = decide(lambda k: pull.max() <= k, R)
+    return Check("tamsd-full-fit", v, expected="max |pull| <= 3",
                  measured=float(pull.max()), tolerance=3.0,
-                 reason=(f"best fit of Eqs. S1-S3 to <delta^2(Delta)> at t = {t_len:.3g} (as Fig. S1): "
+                 reason=with_note(f"best fit of Eqs. S1-S3 to <delta^2(Delta)> at t = {t_len:.3g} (as Fig. S1): "
                          f"tau0 = {p['tau0']:.4g} +- {fit.error('tau0'):.2g}, tau_v = {p['tau_v0']:.4g} +- "
                          f"{fit.error('tau_v0'):.2g}, D0 = {p['D0']:.4g} +- {fit.error('D0'):.2g}, "
-                         f"chi2/dof {fit.chi2_red:.3g}; kinetic theory tau0 = {kp.tau0:.4g}"))
+                         f"chi2/dof {fit.chi2_red:.3g}; kinetic theory tau0 = {kp.tau0:.4g}", note))
 
 
 # ------------------------------------------------------------------ viscoelastic
@@ -274,12 +297,12 @@ def check_visco_cooling(ds, spec, vp, hom) -> Check:
     T_lo = float(np.nanmean(T[:, m][:, 0]))
     # the law is leading order in c1: next-order terms are O(c1 (T/m)^(1/10)) relative, at the window's start
     model = 5.0 / 3.0 * spec.restitution.c1 * (T_lo / spec.system.mass) ** 0.1
-    tol = hypot3(err, model, T.shape[0])
-    return Check(name, verdict(abs(e - expected) <= tol), expected=expected, measured=e, error=err, tolerance=tol,
-                 reason=(f"d ln T / d ln t over t in [{t[m][0]:.3g}, {t[m][-1]:.3g}] (>= 30 tau0, tau0 = "
+    v, tol, note = agree(e - expected, err, model, T.shape[0])
+    return Check(name, v, expected=expected, measured=e, error=err, tolerance=tol,
+                 reason=with_note(f"d ln T / d ln t over t in [{t[m][0]:.3g}, {t[m][-1]:.3g}] (>= 30 tau0, tau0 = "
                          f"{vp.tau0:.3g} leading order in c1) against (1 + t/tau0)^(-5/3) over the same window; "
                          f"jackknife over replicas; tolerance {level_text(T.shape[0])} (+) 5/3 c1 (T/m)^(1/10) (next order "
-                         "in c1)"))
+                         "in c1)", note))
 
 
 def visco_crossover_lag(vp, t):
@@ -314,16 +337,20 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
                  for p in (idx[:half + 1], idx[half:])]
         R = per.shape[0]
         tol = hypot3(err, 0.0, R)
-        ok = (1.0 - tol <= e <= 7.0 / 6.0 + tol
-              and all(1.0 - hypot3(pe, 0.0, R) <= pv <= 7.0 / 6.0 + hypot3(pe, 0.0, R) for pv, pe in parts))
-        out.append(Check(names[0], verdict(ok), expected="1 <= exponent <= 7/6", measured=e, error=err,
+
+        def within_bounds(k):
+            return all(1.0 - k * _finite(pe) <= pv <= 7.0 / 6.0 + k * _finite(pe) for pv, pe in [(e, err), *parts])
+
+        v, note = decide(within_bounds, R)
+        out.append(Check(names[0], v, expected="1 <= exponent <= 7/6", measured=e, error=err,
                          tolerance=tol,
-                         reason=(f"d ln<delta^2>/d ln Delta at t = {t:.3g} over Delta in [Delta_c, t/10] = "
+                         reason=with_note(f"d ln<delta^2>/d ln Delta at t = {t:.3g} over Delta in [Delta_c, t/10] = "
                                  f"[{lo:.3g}, {t / 10:.3g}], Delta_c = tau_v(0) (t/tau0)^(5/6) (S13): lying "
                                  "between the bounds Delta^(7/6)/t (S16) and Delta/t^(5/6) (S18) means an "
                                  "exponent between 7/6 and 1; halves of the window: "
                                  + ", ".join(f"{pv:.3f} +- {pe:.2g}" for pv, pe in parts)
-                                 + f"; jackknife over replicas; tolerance {level_text(R)} (the bounds are the paper's)")))
+                                 + f"; jackknife over replicas; tolerance {level_text(R)} (the bounds are the paper's)",
+                                 note)))
     # exponent in t at a fixed lag: from -5/6 (SBM regime, Delta >> Delta_c(t)) towards -1 (t large)
     j = int(np.argmin(np.abs(lags - vp.tau0)))
     mt = (lengths >= max(10 * lags[j], 10 * vp.tau0)) & np.all(np.isfinite(per[:, :, j]), axis=0)
@@ -337,15 +364,16 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
     late = slope_jackknife(lengths, per[:, :, j], np.isin(np.arange(len(lengths)), idx[half:]))
     drift_err = math.hypot(*(0.0 if not math.isfinite(x) else x for x in (early[1], late[1])))
     R = per.shape[0]
-    k = sigma_level(R)
-    ok = (late[0] < early[0] - k * drift_err and late[0] >= -1.0 - hypot3(late[1], 0.0, R) and early[0] > -1.0)
-    out.append(Check(names[1], verdict(ok), expected=f"-1 <= late < early ({early[0]:.3f})", measured=late[0],
+    v, note = decide(lambda k: (late[0] < early[0] - k * drift_err and late[0] >= -1.0 - k * _finite(late[1])
+                                and early[0] > -1.0), R)
+    out.append(Check(names[1], v, expected=f"-1 <= late < early ({early[0]:.3f})", measured=late[0],
                      error=late[1], tolerance=hypot3(late[1], 0.0, R),
-                     reason=(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} (~ tau0): early half of t in "
+                     reason=with_note(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} (~ tau0): early half of t in "
                              f"[{lengths[idx[0]]:.3g}, {lengths[idx[half]]:.3g}] {early[0]:.3f} +- {early[1]:.2g}, "
                              f"late half [{lengths[idx[half]]:.3g}, {lengths[idx[-1]]:.3g}] {late[0]:.3f} +- "
                              f"{late[1]:.2g}: the exponent must fall by > {level_text(R)} (from -5/6 towards -1, Fig. 3 "
-                             "inset) and not below -1; a constant-eps 1/t law has no drift; jackknife over replicas")))
+                             "inset) and not below -1; a constant-eps 1/t law has no drift; jackknife over replicas",
+                             note)))
     return out
 
 
@@ -372,12 +400,16 @@ def check_ergodicity(ds, spec, hom) -> Check:
     k = sigma_level(len(R2))
     tol = k * err + 0.02 * r2  # 2 %: interpolation of <R^2> on the log grid
     if elastic:
-        return Check(name, verdict(abs(diff) <= tol), expected=r2, measured=d2, error=err, tolerance=tol,
-                     reason=f"eps = 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} equals <R^2(Delta)>; "
-                            f"tolerance {level_text(len(R2))} + 2 % (interpolation of <R^2> on the log grid)")
-    return Check(name, verdict(abs(diff) > tol), expected=f"!= {r2:.4g}", measured=d2, error=err, tolerance=tol,
-                 reason=f"eps < 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} differs from <R^2(Delta)> "
-                        f"by more than {level_text(len(R2))} + 2 % (interpolation of <R^2> on the log grid)")
+        v, note = decide(lambda k: abs(diff) <= k * err + 0.02 * r2, len(R2))
+        return Check(name, v, expected=r2, measured=d2, error=err, tolerance=tol,
+                     reason=with_note(f"eps = 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} equals <R^2(Delta)>; "
+                                      f"tolerance {level_text(len(R2))} + 2 % (interpolation of <R^2> on the log grid)",
+                                      note))
+    v, note = decide(lambda k: abs(diff) > k * err + 0.02 * r2, len(R2))
+    return Check(name, v, expected=f"!= {r2:.4g}", measured=d2, error=err, tolerance=tol,
+                 reason=with_note(f"eps < 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} differs from <R^2(Delta)> "
+                                  f"by more than {level_text(len(R2))} + 2 % (interpolation of <R^2> on the log grid)",
+                                  note))
 
 
 # ------------------------------------------------------------------ dispatch

@@ -16,7 +16,8 @@ import numpy as np
 
 from .. import specs as specs_mod
 
-VERDICTS = ("pass", "fail", "not applicable")
+#: a check's verdicts; "inconclusive": the data are valid but too few replicas or samples to decide
+VERDICTS = ("pass", "fail", "inconclusive", "not applicable")
 
 
 class ReportError(ValueError):
@@ -26,7 +27,7 @@ class ReportError(ValueError):
 @dataclass
 class Check:
     name: str
-    verdict: str  # "pass" | "fail" | "not applicable"
+    verdict: str  # "pass" | "fail" | "inconclusive" | "not applicable"
     expected: float | str | None = None
     measured: float | None = None
     error: float | None = None
@@ -136,9 +137,82 @@ def sigma_level(replicas=None) -> float:
     """
     if replicas is None or replicas < 2:
         return 3.0
-    from scipy import stats
+    return t_quantile(1 - 0.0027 / 2, replicas - 1)
 
-    return float(stats.t.ppf(1 - 0.0027 / 2, replicas - 1))
+
+def t_quantile(q: float, dof: int) -> float:
+    """Student-t quantile (scipy.stats.t.ppf, through scipy.special: a report need not import scipy.stats)."""
+    from scipy.special import stdtrit
+
+    return float(stdtrit(dof, q))
+
+
+def _levels(replicas, face: float, n_tests: int):
+    """(face-value level, Student-t level) of the same two-sided coverage as ``face`` sigma of a normal,
+    shared (Bonferroni) over ``n_tests``; equal when the error has no replica spread behind it."""
+    from scipy.special import ndtr, ndtri
+
+    p = (0.0027 if face == 3.0 else 2 * float(ndtr(-face))) / n_tests  # 0.27 %: sigma_level's
+    k_face = face if n_tests == 1 else float(-ndtri(p / 2))
+    if replicas is None or replicas < 2:
+        return k_face, k_face
+    return k_face, t_quantile(1 - p / 2, replicas - 1)
+
+
+#: no remedy is looked for beyond this ensemble size
+MAX_REPLICAS_ADVISED = 4096
+
+
+def decide(passes, replicas=None, *, face: float = 3.0, n_tests: int = 1) -> tuple[str, str]:
+    """The verdict of a check whose statistical error was estimated from ``replicas`` replicas.
+
+    ``passes(k)`` says whether the check passes with its statistical error counted at ``k`` sigma.
+    The check decides (pass or fail) when its verdict is the same with the error at face value
+    (``face`` sigma of a normal, Bonferroni-shared over ``n_tests``) and at the Student-t level of
+    the same coverage for an error estimated from R replicas (R - 1 degrees of freedom: 236 sigma
+    for 3-sigma coverage at R = 2, 9.2 at R = 4).  When the two differ, the verdict hinges on how well R
+    replicas know their own scatter: the check is ``inconclusive``, and the note names the
+    ensemble that would decide it (the error taken to fall as 1/sqrt(R)).
+
+    Returns (verdict, note); the note is empty unless inconclusive.
+    """
+    k_face, k_t = _levels(replicas, face, n_tests)
+    at_face, at_t = bool(passes(k_face)), bool(passes(k_t))
+    if at_face == at_t:
+        return verdict(at_face), ""
+    need = replicas_until(lambda kf, kt: bool(passes(kf)) == bool(passes(kt)), replicas, face=face, n_tests=n_tests)
+    return "inconclusive", (f"inconclusive: {remedy_text(need)}; {replicas} give a {k_t:.3g}-sigma Student-t level, "
+                            f"and the check {'passes' if at_face else 'fails'} at {k_face:.3g} sigma but "
+                            f"{'passes' if at_t else 'fails'} at {k_t:.3g}")
+
+
+def replicas_until(condition, replicas, *, face: float = 3.0, n_tests: int = 1):
+    """The smallest ensemble R' > R at which ``condition(face level, Student-t level)`` holds, both levels
+    scaled by sqrt(R/R') (an error from replicas falls as 1/sqrt(R)); None up to :data:`MAX_REPLICAS_ADVISED`."""
+    if replicas is None or replicas < 1:
+        return None
+    for r in range(replicas + 1, MAX_REPLICAS_ADVISED + 1):
+        shrink = math.sqrt(replicas / r)
+        kf, kt = _levels(r, face, n_tests)
+        if condition(kf * shrink, kt * shrink):
+            return r
+    return None
+
+
+def remedy_text(need) -> str:
+    return f"about {need} replicas resolve this" if need else f"more than {MAX_REPLICAS_ADVISED} replicas are needed"
+
+
+def agree(deviation, err, model=0.0, replicas=None, *, face: float = 3.0, n_tests: int = 1):
+    """|deviation| within the statistical error at the 3-sigma level (+) a model accuracy, decided as
+    :func:`decide`: (verdict, tolerance at the Student-t level, note)."""
+    e = 0.0 if err is None or not math.isfinite(err) else err
+    v, note = decide(lambda k: abs(deviation) <= math.hypot(k * e, model), replicas, face=face, n_tests=n_tests)
+    return v, math.hypot(_levels(replicas, face, n_tests)[1] * e, model), note
+
+
+def with_note(reason: str, note: str) -> str:
+    return f"{note}. {reason}" if note else reason
 
 
 def level_text(replicas=None) -> str:

@@ -13,9 +13,13 @@ import math
 
 import numpy as np
 
-from .common import Check, finite_times, hypot3, level_text, not_applicable, scene, verdict
+from .common import Check, agree, finite_times, hypot3, level_text, not_applicable, scene, with_note
 
 SCENE_ACCURACY = 0.03  # kinetic theory of D(t) = T tau_v / m: Enskog chi and first Sonine order (haff-law)
+
+
+def _student(R) -> str:
+    return "Student t, R = %d" % R if R and R >= 2 else "error over walkers"
 
 
 def check_sbm_theory(ds, spec) -> list[Check]:
@@ -34,19 +38,20 @@ def check_sbm_theory(ds, spec) -> list[Check]:
         expected = float(th(t[-1], law.tau0, law.tau_v0, law.D0, alpha=law.alpha))
         if name == "sbm-velocity-variance":
             expected *= 3.0  # theory gives <v_x^2>
-        ok = abs(y.mean() - expected) <= 4 * err
-        out.append(Check(name, verdict(ok), expected=expected, measured=float(y.mean()), error=err,
-                         tolerance=4 * err, reason=f"at t = {t[-1]:.3g} against the exact SBM theory; "
-                                                   "4 sigma over replicas"))
+        v, tol, note = agree(y.mean() - expected, err, 0.0, R, face=4.0)
+        out.append(Check(name, v, expected=expected, measured=float(y.mean()), error=err,
+                         tolerance=tol, reason=with_note(f"at t = {t[-1]:.3g} against the exact SBM theory; "
+                                                         f"4 sigma over replicas ({_student(R)})", note)))
     if "tamsd" in ds:
         j = int(np.argmin(np.abs(ds.lag.values - ds.length.values[-1] / 100)))
         lag, length = float(ds.lag.values[j]), float(ds.length.values[-1])
         expected = float(sbm_tamsd(lag, length, law.tau0, law.tau_v0, law.D0, alpha=law.alpha))
         m, e = float(ds.tamsd.values[-1, j]), float(ds.tamsd_sem.values[-1, j])
-        out.append(Check("sbm-tamsd", verdict(abs(m - expected) <= 4 * e), expected=expected,
-                         measured=m, error=e, tolerance=4 * e,
-                         reason=f"<delta^2> at Delta = {lag:.3g}, t = {length:.3g} against the exact SBM value; "
-                                "4 sigma over replicas"))
+        R = ds.tamsd_replica.shape[0] if "tamsd_replica" in ds else None  # else the SE is over walkers
+        v, tol, note = agree(m - expected, e, 0.0, R, face=4.0)
+        out.append(Check("sbm-tamsd", v, expected=expected, measured=m, error=e, tolerance=tol,
+                         reason=with_note(f"<delta^2> at Delta = {lag:.3g}, t = {length:.3g} against the exact SBM "
+                                          f"value; 4 sigma ({_student(R)})", note)))
     return out
 
 
@@ -111,11 +116,11 @@ def check_sbm_vs_edmd(edmd, sbm_ds) -> list[Check]:
     else:
         predicted, how = 1.0, "the same D(t) gives the same long-time MSD"
     R = min(len(R2e), len(R2s))
-    tol = hypot3(err, SCENE_ACCURACY * predicted, R)
-    out.append(Check("sbm-vs-edmd", verdict(abs(r - predicted) <= tol), expected=predicted, measured=r,
+    v, tol, note = agree(r - predicted, err, SCENE_ACCURACY * predicted, R)
+    out.append(Check("sbm-vs-edmd", v, expected=predicted, measured=r,
                      error=err, tolerance=tol,
-                     reason=(f"<R^2>_EDMD / <R^2>_SBM at t = {t_c:.3g} against {how}; tolerance {level_text(R)} "
-                             f"over replicas (+) 3 % kinetic-theory accuracy of the SBM's D(t){tv_note}")))
+                     reason=with_note(f"<R^2>_EDMD / <R^2>_SBM at t = {t_c:.3g} against {how}; tolerance {level_text(R)} "
+                             f"over replicas (+) 3 % kinetic-theory accuracy of the SBM's D(t){tv_note}", note)))
     name = "sbm-vs-edmd-tamsd"
     if "tamsd" not in edmd or "tamsd" not in sbm_ds:
         out.append(not_applicable(name, "needs the time-averaged MSD in both datasets"))
@@ -147,10 +152,11 @@ def check_sbm_vs_edmd(edmd, sbm_ds) -> list[Check]:
         out.append(not_applicable(name, f"Xi predicts a ratio {predicted:.4g}, within the tolerance {tol:.2g} "
                                         "of 1: the difference is not resolved"))
         return out
-    out.append(Check(name, verdict(abs(r - predicted) <= tol), expected=predicted, measured=r, error=err,
+    v, tol, note = agree(r - predicted, err, SCENE_ACCURACY * predicted, R)
+    out.append(Check(name, v, expected=predicted, measured=r, error=err,
                      tolerance=tol,
-                     reason=(f"<delta^2>_EDMD / <delta^2>_SBM at Delta = {lag:.3g}, t = {t_len:.3g} against "
+                     reason=with_note(f"<delta^2>_EDMD / <delta^2>_SBM at Delta = {lag:.3g}, t = {t_len:.3g} against "
                              "(S4 + Xi) / SBM exact TAMSD with the SBM's tau0, tau_v(0), D0 (Xi < 0: the gas's "
                              f"ballistic correlations lower its time-averaged MSD); tolerance {level_text(R)} (+) 3 % "
-                             f"kinetic-theory accuracy{tv_note}")))
+                             f"kinetic-theory accuracy{tv_note}", note)))
     return out

@@ -37,7 +37,16 @@ def new_figure(*args, **kwargs):
     return _plt().subplots(*args, **kwargs)
 
 
+def _theory_on_top(fig) -> None:
+    """Lines without markers (the theory) above the data points and their error bars."""
+    for ax in fig.get_axes():
+        for line in ax.get_lines():
+            if line.get_marker() in ("None", "", None, " ") and line.get_linestyle() not in ("None", "", " "):
+                line.set_zorder(4)
+
+
 def png(fig) -> str:
+    _theory_on_top(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
     _plt().close(fig)
@@ -53,7 +62,31 @@ def _errorbar(ax, x, rows, fmt="o", **kw):
 
 
 # ------------------------------------------------------------------ temperature
-def fig_temperature(ds, spec, kp, vp):
+def _check_sentence(checks, name) -> str:
+    """What the check behind a figure found, in its own numbers (empty if the check did not run)."""
+    c = (checks or {}).get(name)
+    if c is None:
+        return ""
+    from .summary import reading
+
+    return f" The {name} check: {reading(c)}"
+
+
+def _residual_text(t, rel, err, law_name) -> str:
+    """The measured relative residuals, in words: their largest excursion and whether the error bars cover it."""
+    ok = np.isfinite(rel)
+    if not ok.any():
+        return ""
+    i = int(np.nanargmax(np.where(ok, np.abs(rel), -1)))
+    covered = np.abs(rel[ok]) <= 3 * np.nan_to_num(err[ok]) + 1e-12
+    if covered.all():
+        return (f" The data follow {law_name} within 3 error bars at every sample (largest residual "
+                f"{100 * rel[i]:+.2g} % at t = {t[i]:.3g}).")
+    return (f" The residuals reach {100 * rel[i]:+.2g} % at t = {t[i]:.3g}: beyond the error bars at "
+            f"{int((~covered).sum())} of {int(ok.sum())} samples.")
+
+
+def fig_temperature(ds, spec, kp, vp, checks=None):
     from .. import theory
 
     plt = _plt()
@@ -83,13 +116,18 @@ def fig_temperature(ds, spec, kp, vp):
     a.set(xscale="log", yscale="log", ylabel=r"granular temperature $T(t)$ [energy]")
     a.legend(fontsize=8)
     with np.errstate(invalid="ignore", divide="ignore"):
-        b.errorbar(t, Tm / law - 1, np.nan_to_num(Te / law), fmt="o", ms=3)
+        rel, rel_err = Tm / law - 1, Te / law
+        b.errorbar(t, rel, np.nan_to_num(rel_err), fmt="o", ms=3)
     b.axhline(0, color="r")
     b.set(xscale="log", xlabel=r"time $t$ [time]", ylabel=r"$T/T_{\rm theory}-1$ [1]")
-    return (f"Granular temperature against {what}, relative residuals below. In the homogeneous cooling state "
-            "the data should follow the red line within their error bars (Haff: within ~2 %, the accuracy of "
-            "Enskog kinetic theory; viscoelastic: the leading-order law bends towards t^(-5/3) late); the dotted "
-            "line is the other cooling law, for contrast.", png(fig))
+    expectation = {"Haff's law": " Kinetic theory's tau0 is accurate to ~3 % (Enskog chi, Sonine a2).",
+                   "the viscoelastic t^(-5/3) law": " The law is leading order in c1: the data may leave it by "
+                                                    "the next order, which the visco-cooling check allows for.",
+                   }.get(what, "")
+    check = "haff-law" if kp is not None else ("visco-cooling" if vp is not None else "energy-conserved")
+    return (f"Granular temperature against {what} (red line), relative residuals below; the dotted line is the "
+            f"other cooling law, for contrast.{_residual_text(t, rel, rel_err, what)}{expectation}"
+            f"{_check_sentence(checks, check)}", png(fig))
 
 
 # ------------------------------------------------------------------ Fig. 2 / Fig. 3 top
@@ -287,7 +325,7 @@ def fig_s1(ds, spec, kp, vp):
 
 
 # ------------------------------------------------------------------ velocity correlations
-def fig_velocity(ds, spec, kp, vp):
+def fig_velocity(ds, spec, kp, vp, checks=None):
     from .. import theory
     from ..analysis import velocity_correlation
 
@@ -313,9 +351,12 @@ def fig_velocity(ds, spec, kp, vp):
     ax.set(xscale="log", yscale="log", ylim=(max(1e-4, np.nanmin(est.mean[ok]) / 2) if ok.any() else 1e-4, 1.5),
            xlabel=r"time $t$ [time]", ylabel=r"$\langle v(0)\cdot v(t)\rangle/\langle v^2(0)\rangle$ [1]")
     ax.legend(fontsize=7)
-    return (f"Velocity autocorrelation from t1 = 0 against {law}. The data should follow one of the "
-            "candidate curves (the tau-v-candidate check names which); their spread is the uncertainty of "
-            "tau_v(0) in kinetic theory.", png(fig))
+    if kp is not None:
+        tail = (" The candidate curves differ by kinetic theory's uncertainty of tau_v(0)."
+                + _check_sentence(checks, "tau-v-candidate"))
+    else:
+        tail = " No check tests this figure; it shows the decay for comparison."
+    return f"Velocity autocorrelation from t1 = 0 against {law}.{tail}", png(fig)
 
 
 # ------------------------------------------------------------------ EB
@@ -396,30 +437,43 @@ def fig_stability(ds, spec):
 
 
 # ------------------------------------------------------------------ SBM datasets
-def fig_sbm(ds, spec):
+def fig_sbm(ds, spec, checks=None):
     from .. import sbm as sbm_mod
     from ..theory import sbm_msd, sbm_tamsd, sbm_velocity_variance
 
     law = sbm_mod.law_from_spec(spec.sbm)
     t = ds.time.values[1:]
-    fig, (a, b) = new_figure(1, 2, figsize=(11, 4.2))
-    _errorbar(a, t, ds.temperature.values[:, 1:], label="SBM walkers")
-    a.plot(t, sbm_velocity_variance(t, law.tau0, law.tau_v0, law.D0, alpha=law.alpha), "r-", label="exact theory")
-    a.set(xscale="log", yscale="log", xlabel=r"time $t$ [time]", ylabel=r"$\langle v_x^2\rangle$ [length$^2$/time$^2$]")
+    fig, ((a, b), (ra, rb)) = new_figure(2, 2, figsize=(11, 6), sharex="col",
+                                         gridspec_kw={"height_ratios": [3, 1.2]})
+    pts = dict(mfc="none", alpha=0.7)  # hollow markers: the theory line stays visible under them
+    v_th = sbm_velocity_variance(t, law.tau0, law.tau_v0, law.D0, alpha=law.alpha)
+    vm, ve = _errorbar(a, t, ds.temperature.values[:, 1:], label="SBM walkers", **pts)
+    a.plot(t, v_th, "r-", lw=1.5, label="exact theory")
+    a.set(xscale="log", yscale="log", ylabel=r"$\langle v_x^2\rangle$ [length$^2$/time$^2$]")
     a.legend(fontsize=7)
-    _errorbar(b, t, ds.msd.values[:, 1:], label=r"$\langle R^2\rangle$ SBM")
-    b.plot(t, sbm_msd(t, law.tau0, law.tau_v0, law.D0, alpha=law.alpha), "r-", lw=1, label="exact theory")
+    r_th = sbm_msd(t, law.tau0, law.tau_v0, law.D0, alpha=law.alpha)
+    rm, re_ = _errorbar(b, t, ds.msd.values[:, 1:], label=r"$\langle R^2\rangle$ SBM", **pts)
+    b.plot(t, r_th, "r-", lw=1.5, label="exact theory")
     if "tamsd" in ds:
         lags, t_len = ds.lag.values, float(ds.length.values[-1])
         b.errorbar(lags, ds.tamsd.values[-1], np.nan_to_num(ds.tamsd_sem.values[-1]), fmt="s", ms=3, color="k",
-                   label=rf"$\langle\overline{{\delta^2}}\rangle$, $t$ = {t_len:.3g}")
-        b.plot(lags, sbm_tamsd(lags, t_len, law.tau0, law.tau_v0, law.D0, alpha=law.alpha), "k--", lw=1,
+                   label=rf"$\langle\overline{{\delta^2}}\rangle$, $t$ = {t_len:.3g}", **pts)
+        b.plot(lags, sbm_tamsd(lags, t_len, law.tau0, law.tau_v0, law.D0, alpha=law.alpha), "k--", lw=1.5,
                label="exact TAMSD")
-    b.set(xscale="log", yscale="log", xlabel=r"$t$, $\Delta$ [time]", ylabel=r"MSD [length$^2$]")
+    b.set(xscale="log", yscale="log", ylabel=r"MSD [length$^2$]")
     b.legend(fontsize=7)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for ax, m, e, th in ((ra, vm, ve, v_th), (rb, rm, re_, r_th)):
+            ok = np.isfinite(m) & (th > 0)
+            ax.errorbar(t[ok], m[ok] / th[ok] - 1, np.nan_to_num(e[ok] / th[ok]), fmt="o", ms=3, **pts)
+            ax.axhline(0, color="r")
+            ax.set(xscale="log", xlabel=r"time $t$ [time]", ylabel="data/theory - 1 [1]")
+        rel_r, rel_re = rm / r_th - 1, re_ / r_th
+    found = "".join(_check_sentence(checks, n) for n in ("sbm-msd", "sbm-velocity-variance", "sbm-tamsd"))
     return (f"SBM (Eq. 8, alpha = {law.alpha:.3g}, D0 = {law.D0:.3g}, tau0 = {law.tau0:.3g}, tau_v0 = "
-            f"{law.tau_v0:.3g}): velocity variance, MSD and time-averaged MSD against the exact theory; the "
-            "points should lie on the lines within their error bars.", png(fig))
+            f"{law.tau_v0:.3g}): velocity variance, MSD and time-averaged MSD against the exact theory (lines "
+            "drawn above the points), relative residuals below." + _residual_text(t, rel_r, rel_re, "the exact MSD")
+            + found, png(fig))
 
 
 # ------------------------------------------------------------------ EDMD against SBM
@@ -450,37 +504,98 @@ def fig_sbm_vs_edmd(edmd, sbm_ds, names):
 
 
 # ------------------------------------------------------------------ dispatch
-def figures(ds, hom=None) -> list[tuple[str, str]]:
-    """(caption, base64 PNG) pairs of one dataset."""
+def figures(ds, hom=None, checks=None) -> list[tuple[str, str]]:
+    """(caption, base64 PNG) pairs of one dataset; ``checks`` (the dataset's, if computed) let the captions
+    say what was measured instead of what should be seen."""
+    return render(figure_plan(ds, hom, checks), ds)
+
+
+def figure_plan(ds, hom=None, checks=None) -> list:
+    """The figures of one dataset as calls still to make (each returns (caption, base64 PNG))."""
+    from functools import partial as call
+
+    checks = {c.name: c for c in checks} if checks else {}
     from .io import is_study
 
     if is_study(ds):
         from .speed import study_figures
 
-        return study_figures(ds)
+        return [lambda: study_figures(ds)]  # one call, several figures
     spec = scene(ds)
     if spec.model == "sbm":
-        return [fig_sbm(ds, spec)]
+        return [call(fig_sbm, ds, spec, checks)]
     kp, vp = kinetic(spec), visco(spec)
-    out = [fig_temperature(ds, spec, kp, vp)]
+    out = [call(fig_temperature, ds, spec, kp, vp, checks)]
     has_tamsd = "tamsd" in ds
     if kp is not None:
-        out.append(fig2_top(ds, spec, kp))
+        out.append(call(fig2_top, ds, spec, kp))
         if has_tamsd:
-            out += [fig2_bottom(ds, spec, kp), fig_s1(ds, spec, kp, None)]
+            out += [call(fig2_bottom, ds, spec, kp), call(fig_s1, ds, spec, kp, None)]
     elif vp is not None:
-        out.append(fig3_top(ds, spec, vp))
+        out.append(call(fig3_top, ds, spec, vp))
         if has_tamsd:
-            out += [fig3_bottom(ds, spec, vp), fig_s1(ds, spec, None, vp)]
+            out += [call(fig3_bottom, ds, spec, vp), call(fig_s1, ds, spec, None, vp)]
     else:
-        out.append(fig_msd_elastic(ds, spec))
+        out.append(call(fig_msd_elastic, ds, spec))
     if "velocity" in ds:
-        out.append(fig_velocity(ds, spec, kp, vp))
+        out.append(call(fig_velocity, ds, spec, kp, vp, checks))
     if has_tamsd and "tamsd_eb" in ds:
-        out.append(fig_eb(ds))
+        out.append(call(fig_eb, ds))
     if hom is not None and hom.measured:
-        out.append(fig_hcs(hom))
-    st = fig_stability(ds, spec)
-    if st:
-        out.append(st)
+        out.append(call(fig_hcs, hom))
+    out.append(call(fig_stability, ds, spec))  # None when the dataset has no invariants
+    return out
+
+
+#: variables larger than this stay on disk when the figures are drawn in workers (none of them draws one)
+FIGURE_DATA_MAX_BYTES = 256 << 20
+
+#: the figure calls a forked worker runs (set just before the pool forks; children inherit it)
+_PLAN: list = []
+
+
+def _draw(i):
+    return _PLAN[i]()
+
+
+def _workers(n_figures: int) -> int:
+    """Processes to draw with: matplotlib's drawing is most of a report's time and each figure is independent.
+    Forked workers only where forking is safe: never in a process that runs Taichi (its runtime threads), and
+    not when GG_TAICHI_REPORT_WORKERS=1 or the machine has one core."""
+    import os
+    import sys
+
+    if "taichi" in sys.modules or n_figures < 3 or not hasattr(os, "fork"):
+        return 1
+    want = os.environ.get("GG_TAICHI_REPORT_WORKERS")
+    return max(1, min(int(want) if want else (os.cpu_count() or 1), n_figures))
+
+
+def render(plan, ds=None) -> list[tuple[str, str]]:
+    """Make the calls of ``plan`` (in order, the same PNG bytes however they are drawn), in forked workers
+    when :func:`_workers` allows; ``ds``'s variables are read into memory first, so that no child reads the
+    file behind it."""
+    global _PLAN
+    n = _workers(len(plan))
+    if n > 1:
+        if ds is not None:  # the children must not read the parent's open netCDF file: figures' data in memory
+            for var in ds.variables.values():
+                if var.nbytes <= FIGURE_DATA_MAX_BYTES:
+                    var.load()  # in place (uniform-grid positions, which no figure draws, stay on disk)
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        _PLAN = plan
+        try:
+            with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork")) as pool:
+                results = list(pool.map(_draw, range(len(plan))))
+        finally:
+            _PLAN = []
+    else:
+        results = [f() for f in plan]
+    out = []
+    for r in results:
+        if r is None:
+            continue
+        out += r if isinstance(r, list) else [r]
     return out

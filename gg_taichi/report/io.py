@@ -77,12 +77,15 @@ class SweepDataset(ReportError):
         self.path, self.runs = Path(path), [Path(r) for r in runs]
 
 
-def expand_sweeps(paths) -> list[Path]:
-    """``paths`` with every combined sweep dataset replaced by its per-run datasets (attribute ``runs``)."""
+def expand_sweeps(paths, loaded=None) -> list[Path]:
+    """``paths`` with every combined sweep dataset replaced by its per-run datasets (attribute ``runs``);
+    ``loaded``, a dict, receives each path's opened dataset, so that callers open every file once."""
     out = []
     for p in paths:
         try:
-            load(p)
+            ds = load(p)
+            if loaded is not None:
+                loaded[Path(p)] = ds
             out.append(Path(p))
         except SweepDataset as sw:
             missing = [r for r in sw.runs if not r.exists()]
@@ -131,5 +134,6 @@ def update_index(folder: Path, name: str, verdict: str):
                  "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>gg_taichi reports</title>"
                  "<style>body{font-family:sans-serif;max-width:50em;margin:auto;padding:1em}"
                  "td{border:1px solid #ccc;padding:.2em .6em}tr.pass td:last-child{background:#cfc}"
-                 "tr.fail td:last-child{background:#fcc}</style></head><body><h1>gg_taichi reports</h1>"
+                 "tr.fail td:last-child{background:#fcc}tr.incomplete td:last-child{background:#fcc}"
+                 "tr.inconclusive td:last-child{background:#fec}</style></head><body><h1>gg_taichi reports</h1>"
                  f"<table><tr><th>report</th><th>verdict</th></tr>{rows}</table></body></html>")

@@ -1,6 +1,7 @@
 """The HTML page (self-contained: figures inline as PNG, no network), its JSON twin and the index.
 
-Layout: the overall verdict; per dataset its checks (expected, measured +- error,
+Layout: the overall verdict; per dataset a summary (its verdict, the scene in one line, the cost, a
+plain reading of each check: :mod:`.summary`), its checks (expected, measured +- error,
 tolerance, verdict, why), a stability section for hard cases, the figures with
 captions, and the provenance (spec, versions, git commit, arch, precision, seed,
 wall time, collisions/s, SHA-256 of the file); then EDMD against SBM for every
@@ -14,6 +15,7 @@ import math
 from dataclasses import asdict
 from pathlib import Path
 
+from ..files import GENERATOR, check_outputs
 from .checks import edmd_checks, run_checks
 from .common import scene
 from .io import atomic_write, expand_sweeps, is_bench_json, is_study, load, load_bench, sha256, update_index
@@ -30,8 +32,36 @@ table{border-collapse:collapse;margin:.6em 0}td,th{border:1px solid #ccc;padding
 vertical-align:top}th{background:#f4f4f4;text-align:left}
 tr.pass td.v{background:#cfc}tr.fail td.v{background:#fcc}tr.not-applicable td.v{background:#eee}
 figure{margin:1.2em 0}figure img{max-width:100%;border:1px solid #eee}figcaption{font-size:90%;color:#333}
-.verdict-pass{color:#070}.verdict-fail{color:#b00}.banner{background:#fee;border:1px solid #b00;padding:.5em}
+.verdict-pass{color:#070}.verdict-fail{color:#b00}.verdict-inconclusive{color:#a60}.verdict-incomplete{color:#b00}
+tr.inconclusive td.v{background:#fec}.summary{background:#f7f9fc;border:1px solid #ccd;padding:.2em 1em;margin:.6em 0}
+.readings li.pass::marker{color:#070}.readings li.fail::marker{color:#b00}.readings li.inconclusive::marker{color:#a60}.banner{background:#fee;border:1px solid #b00;padding:.5em}
 code,pre{font-size:85%}pre{background:#f8f8f8;padding:.5em;overflow-x:auto}"""
+
+
+HOW_CHECKS_DECIDE = """<section id='how-checks-decide'><h2>How checks decide</h2>
+<ul>
+<li><b>Tolerances</b> come from the measured uncertainties: 3 standard errors (4 for the SBM against its
+exact theory), combined in quadrature with the stated accuracy of an approximate formula (kinetic theory's
+3 %, an exponent's 0.1). Nothing is tuned to make a verdict pass.</li>
+<li><b>Errors from replicas.</b> A standard error or jackknife estimated from R replicas is itself uncertain
+(R - 1 degrees of freedom): the 3-sigma coverage is the Student-t level, 236 sigma at R = 2, 19 at R = 3,
+9.2 at R = 4, 3.1 at R = 64. Errors with no replica spread behind them (one replica: over particles or
+time windows) keep 3 sigma.</li>
+<li><b>pass / fail</b>: the check gives the same verdict with the error at face value (3 sigma) and at the
+Student-t level. A deviation beyond even the Student-t level fails at any R.</li>
+<li><b>inconclusive</b>: the two levels disagree, so the verdict hinges on how well R replicas know their own
+scatter; the reason names about how many replicas would decide it (errors falling as 1/sqrt(R)). A
+discrimination the data cannot make at either level (two tau_v candidates closer than the error) is
+inconclusive too. An inconclusive check is valid data, not a failure.</li>
+<li><b>not applicable</b>: the scene or the outputs do not allow the check (wrong law, run too short, no
+uniform grid, a gas of fewer than 100 particles, or past a breakdown of the homogeneous cooling state).</li>
+<li><b>incomplete</b> (a dataset's verdict): the run stopped before t_end for a physical reason (exit 3); its
+checks judged only the samples before the stop. A hard case whose spec declares the stop
+(<code>expect: {stop: collapse}</code>) passes instead when the stop is detected cleanly, and fails if the run
+reaches t_end.</li>
+<li><b>Overall</b>: fail, then incomplete, then inconclusive, then pass. <code>--strict</code> exits 4 on fail
+and on incomplete, never on inconclusive.</li>
+</ul></section>"""
 
 
 def _fmt(x):
@@ -86,7 +116,7 @@ def _dataset_section(ds, name, path):
             checks = edmd_checks(ds, spec, hom)
         else:
             checks = run_checks(ds)
-    figs = figures(ds, hom)
+    figs = figures(ds, hom, checks)
     prov = provenance(ds, path)
     stab = [c for c in checks if c.name in STABILITY]
     phys = [c for c in checks if c.name not in STABILITY]
@@ -98,10 +128,27 @@ def _dataset_section(ds, name, path):
     stab_figs = [f for f in figs if f[0].startswith(("Stability invariants", "HCS monitor"))]
     other_figs = [f for f in figs if f not in stab_figs]
     body = (f"<section id='{html.escape(name)}'><h2>{html.escape(name)}</h2>{banner}"
-            f"<h3>Checks</h3>{_checks_table(phys) if phys else '<p>none</p>'}"
+            f"{_summary_html(ds, checks)}<h3>Checks</h3>{_checks_table(phys) if phys else '<p>none</p>'}"
             + (f"<h3>Stability</h3>{_checks_table(stab)}{_figures_html(stab_figs)}" if stab or stab_figs else "")
             + f"<h3>Figures</h3>{_figures_html(other_figs)}{_provenance_html(prov, ds)}</section>")
     return body, checks, prov, len(figs)
+
+
+def _summary_html(ds, checks) -> str:
+    """The scene, the cost and a plain reading of every decided (or undecided) check, above the tables."""
+    from .summary import cost_line, reading, scene_line
+
+    v = dataset_verdict(ds, checks)
+    lines = []
+    if not is_study(ds):
+        lines.append(f"<p class='scene'><b>Scene.</b> {html.escape(scene_line(scene(ds), ds))}</p>")
+        lines.append(f"<p class='cost'><b>Cost.</b> {html.escape(cost_line(ds))}</p>")
+    decided = [c for c in checks if c.verdict != "not applicable"]
+    skipped = len(checks) - len(decided)
+    items = "".join(f"<li class='{c.verdict.replace(' ', '-')}'>{html.escape(reading(c))}</li>" for c in decided)
+    more = f"<p class='skipped'>{skipped} more not applicable to this scene (see the table).</p>" if skipped else ""
+    return (f"<div class='summary'><p class='dataset-verdict'>Verdict: <b class='verdict-{v.replace(' ', '-')}'>"
+            f"{v}</b></p>{''.join(lines)}<ul class='readings'>{items}</ul>{more}</div>")
 
 
 def _pair_sections(datasets, names):
@@ -133,9 +180,34 @@ def _bench_section(doc, path):
             f"<p>{html.escape(meta)}; SHA-256 {sha256(path)}</p>{table}{_figures_html(figs)}</section>"), len(figs)
 
 
+#: overall verdicts, worst first: a failed check, then a run that stopped short of what its spec asked,
+#: then checks the statistics could not decide; "not applicable" only when nothing was checked
+VERDICT_ORDER = ("fail", "incomplete", "inconclusive", "pass", "not applicable")
+
+
+def worst(verdicts) -> str:
+    """The overall verdict of several (check or dataset) verdicts, by :data:`VERDICT_ORDER`."""
+    verdicts = set(verdicts)
+    return next((v for v in VERDICT_ORDER if v in verdicts), "not applicable")
+
+
 def overall(checks) -> str:
-    verdicts = [c["verdict"] for c in checks]
-    return "fail" if "fail" in verdicts else ("pass" if "pass" in verdicts else "not applicable")
+    """The verdict of a list of checks (as dicts)."""
+    return worst(c["verdict"] for c in checks)
+
+
+def dataset_verdict(ds, checks) -> str:
+    """A dataset's verdict: its checks', except that a run stopped early is ``incomplete`` (unless a check
+    failed) -- the checks judged only the samples before the stop -- when its spec did not declare the stop
+    (``expect: {stop: collapse}``, the hard cases) or the stop was not detected cleanly."""
+    v = overall([asdict(c) for c in checks])
+    if v == "fail" or is_study(ds) or str(ds.attrs.get("complete", "true")).lower() != "false":
+        return v
+    from .stability import expects_stop
+
+    declared = expects_stop(scene(ds)) and any(c.name == "collapse-detected" and c.verdict == "pass"
+                                               for c in checks)
+    return v if declared else "incomplete"
 
 
 def render(datasets, names, paths=None, benches=()) -> tuple[str, list[dict]]:
@@ -147,16 +219,18 @@ def render(datasets, names, paths=None, benches=()) -> tuple[str, list[dict]]:
         body, checks, prov, nf = _dataset_section(ds, name, path)
         n_figs += nf
         (studies if is_study(ds) else physics).append(body)
-        summary.append(dict(dataset=name, checks=[asdict(c) for c in checks], provenance=prov))
+        summary.append(dict(dataset=name, verdict=dataset_verdict(ds, checks), checks=[asdict(c) for c in checks],
+                            provenance=prov))
     pair_html, pair_results = _pair_sections(datasets, names)
     for label, checks in pair_results:
-        summary.append(dict(dataset=label, checks=[asdict(c) for c in checks], provenance={}))
+        summary.append(dict(dataset=label, verdict=overall([asdict(c) for c in checks]),
+                            checks=[asdict(c) for c in checks], provenance={}))
     perf = []
     for doc, path in benches:
         body, nf = _bench_section(doc, path)
         perf.append(body)
         n_figs += nf
-    verdict = overall([c for s in summary for c in s["checks"]])
+    verdict = worst(s["verdict"] for s in summary)
     speed = ""
     if studies or perf:
         speed = ("<h1 id='speed'>Speed against error</h1><p>Error against cost for the choices the specs make "
@@ -164,27 +238,37 @@ def render(datasets, names, paths=None, benches=()) -> tuple[str, list[dict]]:
     title = ", ".join(list(names) + [str(p) for _, p in benches])
     toc = "".join(f"<li><a href='#{html.escape(n)}'>{html.escape(n)}</a></li>" for n in names)
     page = (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+            f"<meta name='generator' content='{GENERATOR} report'>"
             f"<title>gg_taichi report: {html.escape(title)}</title><style>{CSS}</style></head><body>"
             f"<h1>gg_taichi validation report</h1><p>Overall verdict: "
             f"<b class='verdict-{verdict.replace(' ', '-')}' id='overall'>{verdict}</b> "
             f"({sum(len(s['checks']) for s in summary)} checks, {n_figs + len(pair_html)} figures)</p>"
-            f"<ul>{toc}</ul>{''.join(physics)}{''.join(pair_html)}{speed}</body></html>")
+            f"<ul>{toc}<li><a href='#how-checks-decide'>how checks decide</a></li></ul>"
+            f"{''.join(physics)}{''.join(pair_html)}{speed}{HOW_CHECKS_DECIDE}</body></html>")
     return page, summary
 
 
 def write_report(paths, out, json_out=None, bench=None) -> tuple[Path, str]:
     """Report on the datasets (and benchmark JSONs) at ``paths`` into ``out``; update the index beside it."""
     paths = list(paths)
+    out = Path(out)
+    outputs = [("-o", out, "report"), ("-o", out.parent / "index.html", "index"),
+               ("-o", out.parent / "index.json", "index-json")]
+    if json_out:
+        outputs.insert(1, ("--json", Path(json_out), "report-json"))
+    # before anything is read or written: no output may destroy an input or a foreign file
+    check_outputs(outputs, paths + ([bench] if bench else []))
     bench_paths = [p for p in paths if is_bench_json(p)] + ([bench] if bench else [])
-    data_paths = expand_sweeps([p for p in paths if not is_bench_json(p)])
+    opened = {}
+    data_paths = expand_sweeps([p for p in paths if not is_bench_json(p)], opened)
+    check_outputs(outputs, data_paths)  # the runs of a combined sweep dataset are inputs too
     benches = [(load_bench(p), Path(p)) for p in bench_paths]
-    datasets = [load(p) for p in data_paths]
+    datasets = [opened[Path(p)] if Path(p) in opened else load(p) for p in data_paths]
     names = [Path(p).stem for p in data_paths]
     page, summary = render(datasets, names, [Path(p) for p in data_paths], benches)
-    out = Path(out)
     atomic_write(out, page)
-    verdict = overall([c for s in summary for c in s["checks"]])
-    doc = dict(report=str(out), verdict=verdict, datasets=summary,
+    verdict = worst(s["verdict"] for s in summary)
+    doc = dict(generator=f"{GENERATOR} report", report=str(out), verdict=verdict, datasets=summary,
                checks=[dict(c, dataset=s["dataset"]) for s in summary for c in s["checks"]],
                bench=[str(p) for _, p in benches])
     if json_out:

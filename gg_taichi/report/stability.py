@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from .common import Check, finite_times, hypot3, is_elastic, level_text, not_applicable, verdict
+from .common import Check, agree, finite_times, is_elastic, level_text, not_applicable, verdict, with_note
 
 PHI_FREEZING = 0.494  # hard-sphere fluid branch ends (freezing); above: coexistence, crystal, glass
 ULPS_OVERLAP = 16     # a gap computed from positions of magnitude ~L is exact to a few ulp(L)
@@ -165,15 +165,20 @@ def check_pressure(ds, spec) -> Check:
     err = float(per.std(ddof=1) / math.sqrt(len(per))) if len(per) > 1 else float("nan")
     z_cs = float(carnahan_starling_z(phi))
     acc = carnahan_starling_accuracy(phi)
-    tol = hypot3(err, acc * z_cs, len(per))
+    v, tol, decision = agree(mean - z_cs, err, acc * z_cs, len(per))
     note = "" if len(per) > 1 else " (one replica: no statistical error, CS accuracy only)"
-    return Check(name, verdict(abs(mean - z_cs) <= tol), expected=z_cs, measured=mean, error=err, tolerance=tol,
-                 reason=(f"Z = PV/(N T) from the collision virial, time average over t in [{start[sel][0]:.3g}, "
+    return Check(name, v, expected=z_cs, measured=mean, error=err, tolerance=tol,
+                 reason=with_note(f"Z = PV/(N T) from the collision virial, time average over t in [{start[sel][0]:.3g}, "
                          f"{t[k - 1]:.3g}] (second half), mean over {len(per)} replicas, against Carnahan-Starling "
                          f"(1 + phi + phi^2 - phi^3)/(1 - phi)^3 at phi = {phi:.4f}; tolerance {level_text(len(per))} over "
                          "replicas"
                          f" (+) {100 * acc:.2g} % (CS against hard-sphere MD: ~0.5 % up to phi 0.3, 1-2 % near "
-                         f"freezing){note}"))
+                         f"freezing){note}", decision))
+
+
+def expects_stop(spec) -> bool:
+    """The spec declares that its run should stop for a physical reason (``expect: {stop: collapse}``)."""
+    return spec.expect is not None and spec.expect.stop == "collapse"
 
 
 def check_completed(ds, spec) -> Check:
@@ -183,6 +188,10 @@ def check_completed(ds, spec) -> Check:
     t_stop = float(ds.time.values[k]) if k >= 0 else float("nan")
     t_end = float(ds.time.values[-1])
     if complete:
+        if expects_stop(spec):
+            return Check("collapse-detected", "fail", expected="a physical stop (expect: {stop: collapse})",
+                         measured=t_end, reason=(f"the spec expects the run to stop for a physical reason, but it "
+                                                 f"reached t_end = {t_end:.4g}: the collapse was not detected"))
         return Check("run-completed", "pass", expected="complete", measured=t_end,
                      reason=f"the run reached t_end = {t_end:.4g} (attribute complete = true)")
     collapse = "collapse" in why.lower() or "event rate" in why.lower() or "stalled" in why.lower()

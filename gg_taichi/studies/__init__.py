@@ -78,5 +78,5 @@ def load_study(path):
 def run_study_file(path, out, log=print, **options) -> Path:
     """Load the study spec at ``path``, run it, write the dataset ``out``."""
     study, scene, fn = load_study(path)
-    check_output(out)
+    check_output(out, [path])
     return fn(study, scene, out, log=log, source=str(path), **options)

@@ -225,11 +225,19 @@ def units_of(name: str) -> str:
     return "s" if name.endswith("_s") else "1"
 
 
-def check_output(out) -> None:
-    """Refuse (one line) a dataset path that cannot be written, before a study runs."""
+def check_output(out, inputs=()) -> None:
+    """Refuse (one line) a dataset path that cannot be written, before a study runs: a folder,
+    one of the ``inputs`` (the study spec), or an existing file that is not an earlier study
+    dataset (:func:`gg_taichi.files.check_outputs`)."""
+    from ..files import OutputError, check_outputs
+
     out = Path(out)
     if out.is_dir():
         raise StudyError(f"{out}: is a folder; give a dataset file path, e.g. -o {out / 'study.nc'}")
+    try:
+        check_outputs([("-o", out, "study")], inputs)
+    except OutputError as exc:
+        raise StudyError(str(exc)) from None
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -113,3 +113,40 @@ def test_probes_catch_a_script_error_a_broken_image_and_a_blank_page(chromium, t
     shot = tmp_path / "blank.png"
     run_chromium(chromium, tmp_path, blank, f"--screenshot={shot}", "--window-size=800,600")
     assert np.asarray(Image.open(shot).convert("L"), dtype=float).std() < 1
+
+
+SUMMARY_RGB, PASS_RGB = (247, 249, 252), (204, 255, 204)  # page.CSS: .summary background, a pass cell
+
+
+def first_row_with(px, rgb, min_pixels=50):
+    """The first screenshot row with at least ``min_pixels`` pixels of colour ``rgb`` (None if none)."""
+    hits = (np.abs(px[:, :, :3].astype(int) - np.array(rgb)).sum(axis=2) <= 3).sum(axis=1)
+    rows = np.nonzero(hits >= min_pixels)[0]
+    return int(rows[0]) if rows.size else None
+
+
+def test_screenshot_shows_the_summary_above_the_checks(chromium, tmp_path):
+    from PIL import Image
+
+    ds = visco_dataset()
+    ds.to_netcdf(tmp_path / "visco.nc")
+    out, _ = report.write_report([tmp_path / "visco.nc"], tmp_path / "one.html")
+    html = out.read_text()
+    assert "<b>Scene.</b> EDMD: N = 1000" in html and "<b>Cost.</b>" in html
+
+    def rows(page):
+        shot = tmp_path / f"{page.stem}.png"
+        run_chromium(chromium, tmp_path, page, f"--screenshot={shot}", "--window-size=1280,2000")
+        px = np.asarray(Image.open(shot).convert("RGB"))
+        return first_row_with(px, SUMMARY_RGB), first_row_with(px, PASS_RGB)
+
+    summary, checks = rows(out)
+    assert summary is not None and checks is not None and summary < checks, (summary, checks)
+    # negative control: the same page with the summary moved below the checks table
+    start, end = html.index("<div class='summary'>"), html.index("<h3>Checks</h3>")
+    table_end = html.index("</table>", end) + len("</table>")
+    moved = html[:start] + html[end:table_end] + html[start:end] + html[table_end:]
+    swapped = tmp_path / "swapped.html"
+    swapped.write_text(moved)
+    summary, checks = rows(swapped)
+    assert summary is not None and checks is not None and summary > checks, (summary, checks)
