@@ -45,8 +45,21 @@ def _theory_on_top(fig) -> None:
                 line.set_zorder(4)
 
 
+def _light_log_ticks(fig) -> None:
+    """No minor ticks on log axes spanning more than 3 decades: they are most of matplotlib's drawing time
+    (a Tick and its labels each) and unreadable that dense; the decades keep their labelled major ticks."""
+    from matplotlib import ticker
+
+    for ax in fig.get_axes():
+        for axis, lim in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+            lo, hi = sorted(lim)
+            if axis.get_scale() == "log" and lo > 0 and math.log10(hi / lo) > 3:
+                axis.set_minor_locator(ticker.NullLocator())
+
+
 def png(fig) -> str:
     _theory_on_top(fig)
+    _light_log_ticks(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
     _plt().close(fig)
