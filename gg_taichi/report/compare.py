@@ -38,20 +38,20 @@ def check_sbm_theory(ds, spec) -> list[Check]:
         expected = float(th(t[-1], law.tau0, law.tau_v0, law.D0, alpha=law.alpha))
         if name == "sbm-velocity-variance":
             expected *= 3.0  # theory gives <v_x^2>
-        v, tol, note = agree(y.mean() - expected, err, 0.0, R, face=4.0)
+        v, tol, note = agree(y.mean() - expected, err, 0.0, R)
         out.append(Check(name, v, expected=expected, measured=float(y.mean()), error=err,
                          tolerance=tol, reason=with_note(f"at t = {t[-1]:.3g} against the exact SBM theory; "
-                                                         f"4 sigma over replicas ({_student(R)})", note)))
+                                                         f"3 sigma over replicas ({_student(R)})", note)))
     if "tamsd" in ds:
         j = int(np.argmin(np.abs(ds.lag.values - ds.length.values[-1] / 100)))
         lag, length = float(ds.lag.values[j]), float(ds.length.values[-1])
         expected = float(sbm_tamsd(lag, length, law.tau0, law.tau_v0, law.D0, alpha=law.alpha))
         m, e = float(ds.tamsd.values[-1, j]), float(ds.tamsd_sem.values[-1, j])
         R = ds.tamsd_replica.shape[0] if "tamsd_replica" in ds else None  # else the SE is over walkers
-        v, tol, note = agree(m - expected, e, 0.0, R, face=4.0)
+        v, tol, note = agree(m - expected, e, 0.0, R)
         out.append(Check("sbm-tamsd", v, expected=expected, measured=m, error=e, tolerance=tol,
                          reason=with_note(f"<delta^2> at Delta = {lag:.3g}, t = {length:.3g} against the exact SBM "
-                                          f"value; 4 sigma ({_student(R)})", note)))
+                                          f"value; 3 sigma ({_student(R)})", note)))
     return out
 
 

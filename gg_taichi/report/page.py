@@ -40,8 +40,7 @@ code,pre{font-size:85%}pre{background:#f8f8f8;padding:.5em;overflow-x:auto}"""
 
 HOW_CHECKS_DECIDE = """<section id='how-checks-decide'><h2>How checks decide</h2>
 <ul>
-<li><b>Tolerances</b> come from the measured uncertainties: 3 standard errors (4 for the SBM against its
-exact theory), combined in quadrature with the stated accuracy of an approximate formula (kinetic theory's
+<li><b>Tolerances</b> come from the measured uncertainties: 3 standard errors, combined in quadrature with the stated accuracy of an approximate formula (kinetic theory's
 3 %, an exponent's 0.1). Nothing is tuned to make a verdict pass.</li>
 <li><b>Errors from replicas.</b> A standard error or jackknife estimated from R replicas is itself uncertain
 (R - 1 degrees of freedom): the 3-sigma coverage is the Student-t level, 236 sigma at R = 2, 19 at R = 3,
