@@ -5,10 +5,15 @@ with D(t) = D0 s^(alpha-1), tau_v(t) = tau_v0 s^(1-alpha), s = 1 + t/tau0 (alpha
 ultraslow case of constant eps; alpha = 1/6: the viscoelastic gas).  M independent walkers
 per replica, started at x = 0 with thermal velocities <v_x^2> = D0/tau_v0.
 
-Integrators (the coefficients of a step are taken at its midpoint and frozen):
-- ``exact``: the Ornstein-Uhlenbeck update of (x, v) with its correlated Gaussian increments,
-  exact for constant coefficients whatever the step;
+Integrators (``sbm.integrator``):
+- ``exact`` (default): the exact Gaussian transition of (x, v) over each step for the
+  time-dependent coefficients (:mod:`gg_taichi.theory.sbm_transition`: closed forms for the
+  ultraslow law, quadrature to round-off otherwise), so any step is exact and the default
+  step schedule is the output grid itself (one step per output interval);
+- ``midpoint``: the Ornstein-Uhlenbeck update with D and tau_v frozen at the step's
+  midpoint: exact for constant coefficients only (error ~ h^2 in the coefficients' change);
 - ``euler``: Euler-Maruyama, the cheap baseline (weak order 1).
+``sbm.dt`` / ``sbm.dt_growth`` cap the step (required for midpoint and euler).
 The per-step constants are computed once per step in NumPy (shared by all walkers); the
 walkers advance in a Taichi kernel, parallel over (replica, walker).  Gaussian numbers come
 from Philox keyed by (seed, replica, walker, step), so results do not depend on thread order.
@@ -70,15 +75,24 @@ def law_from_spec(sbm) -> SbmLaw:
                   tau_v0, 1.0 / 6.0)
 
 
-def step_schedule(t_start, t_stop, dt0, growth=1.0):
+#: the integrators of ``sbm.integrator``; those that need a step cap ``sbm.dt``
+INTEGRATORS = ("exact", "midpoint", "euler")
+NEEDS_DT = ("midpoint", "euler")
+
+
+def step_schedule(t_start, t_stop, dt0=None, growth=1.0):
     """Step boundaries from t_start to t_stop (first t_start, last t_stop).
 
-    The step containing time t has length dt0 * growth^k with k = floor(log_g(1 + t (g-1)/dt0)),
-    i.e. the geometric grid t_k = dt0 (g^k - 1)/(g - 1); with growth = 1 a uniform dt0.  The
-    last step is cut to land on t_stop, so every output time is hit exactly.
+    ``dt0`` None: one step (the exact integrator's default: a step per output interval).
+    Otherwise the step containing time t has length dt0 * growth^k with
+    k = floor(log_g(1 + t (g-1)/dt0)), i.e. the geometric grid t_k = dt0 (g^k - 1)/(g - 1);
+    with growth = 1 a uniform dt0.  The last step is cut to land on t_stop, so every output
+    time is hit exactly.
     """
     if t_stop <= t_start:
         return np.array([t_start])
+    if dt0 is None:
+        return np.array([t_start, t_stop], dtype=float)
     if growth == 1.0:
         n = max(1, int(math.ceil((t_stop - t_start) / dt0 - 1e-9)))
         edges = t_start + dt0 * np.arange(n + 1, dtype=float)
@@ -94,40 +108,44 @@ def step_schedule(t_start, t_stop, dt0, growth=1.0):
     return np.array(edges)
 
 
-def step_constants(law: SbmLaw, t0, t1, integrator: str) -> np.ndarray:
-    """(K, 6) per-step constants for steps [t0_k, t1_k] with midpoint-frozen coefficients.
+def kernel_constants(tr) -> np.ndarray:
+    """(K, 5) kernel constants of transitions ``tr`` (:class:`theory.sbm_transition.Transition`).
 
-    exact: decay E = exp(-h/tau_v), drift (1-E) tau_v, sd_v, c_xv / sd_v, sd_x|v (Eq. 8 OU
-    solution: Var v = (D/tau_v)(1-E^2), Cov = D (1-E)^2, Var x = 2 D tau_v f(h/tau_v),
-    f(u) = u - 2(1-e^-u) + (1-e^-2u)/2, by its series for small u).
-    euler: 1 - h/tau_v, h, sqrt(2 D h)/tau_v, 0, 0.
+    decay phi_vv, drift phi_xv, sd_v = sqrt(Sigma_vv), c = Sigma_xv / sd_v and
+    sd_x|v = sqrt(Sigma_xx - c^2): the kernel draws v-noise sd_v z_v and x-noise
+    c z_v + sd_x|v z_x (z_v, z_x independent standard normals), which has covariance Sigma.
     """
+    sd_v = np.sqrt(tr.var_v)
+    c = np.where(sd_v > 0, tr.cov_xv / np.where(sd_v > 0, sd_v, 1.0), 0.0)
+    return np.stack([tr.phi_vv, tr.phi_xv, sd_v, c, np.sqrt(np.maximum(tr.var_x - c**2, 0.0))], axis=-1)
+
+
+def step_constants(law: SbmLaw, t0, t1, integrator: str) -> np.ndarray:
+    """(K, 6) per-step constants for steps [t0_k, t1_k]: the five of :func:`kernel_constants`, h.
+
+    exact: the exact transition of the time-dependent law (theory.sbm_transition).
+    midpoint: the OU transition with D, tau_v frozen at the midpoint (theory.ou_transition).
+    euler: 1 - h/tau_v, h, sqrt(2 D h)/tau_v, 0, 0 (midpoint coefficients).
+    """
+    from .theory.sbm_transition import ou_transition, sbm_transition
+
+    t0, t1 = np.asarray(t0, dtype=float), np.asarray(t1, dtype=float)
     h = t1 - t0
-    tm = 0.5 * (t0 + t1)
-    D, tv = law.diffusivity(tm), law.tau_v(tm)
     out = np.zeros((len(h), 6))
     out[:, 5] = h
+    if integrator == "exact":
+        out[:, :5] = kernel_constants(sbm_transition(t0, t1, law.tau0, law.tau_v0, law.D0, law.alpha))
+        return out
+    tm = 0.5 * (t0 + t1)
+    D, tv = law.diffusivity(tm), law.tau_v(tm)
     if integrator == "euler":
         out[:, 0] = 1.0 - h / tv
         out[:, 1] = h
         out[:, 2] = np.sqrt(2.0 * D * h) / tv
         return out
-    u = h / tv
-    one_minus_e = -np.expm1(-u)
-    E = 1.0 - one_minus_e
-    var_v = (D / tv) * one_minus_e * (1.0 + E)
-    cov = D * one_minus_e**2
-    series = u**3 / 3 - u**4 / 4 + 7 * u**5 / 60 - u**6 / 24
-    direct = u - 2.0 * one_minus_e - 0.5 * np.expm1(-2.0 * u)
-    f = np.where(u < 0.05, series, direct)
-    var_x = 2.0 * D * tv * f
-    sd_v = np.sqrt(var_v)
-    c = np.where(sd_v > 0, cov / np.where(sd_v > 0, sd_v, 1.0), 0.0)
-    out[:, 0] = E
-    out[:, 1] = one_minus_e * tv
-    out[:, 2] = sd_v
-    out[:, 3] = c
-    out[:, 4] = np.sqrt(np.maximum(var_x - c**2, 0.0))
+    if integrator != "midpoint":
+        raise ValueError(f"sbm.integrator: unknown {integrator!r}; use one of {', '.join(INTEGRATORS)}")
+    out[:, :5] = kernel_constants(ou_transition(h, D, tv))
     return out
 
 
@@ -139,8 +157,8 @@ class SBM:
         self.info = backend.ensure()
         self.R, self.M = int(replicas), int(n_walkers)
         self.euler = integrator == "euler"
-        if integrator not in ("exact", "euler"):
-            raise ValueError(f"sbm.integrator: unknown {integrator!r}; use exact or euler")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"sbm.integrator: unknown {integrator!r}; use one of {', '.join(INTEGRATORS)}")
         fp = self.info.fp
         vec = ti.types.vector(3, fp)
         self.x = ti.field(vec, shape=(self.R, self.M))

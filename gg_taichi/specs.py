@@ -675,16 +675,24 @@ class Sbm(_Block):
             _number(gt=0, lt=2, hint="use an anomalous exponent 0 < alpha < 2 (MSD ~ t^alpha)"),
         ]
     ] = Field(None, description="anomalous exponent alpha of law: power, e.g. alpha: 0.5")
-    integrator: Annotated[Literal["exact", "euler"], _choice("exact", "euler")] = Field(
-        "exact", description="exact or euler"
+    integrator: Annotated[
+        Literal["exact", "midpoint", "euler"], _choice("exact", "midpoint", "euler")
+    ] = Field(
+        "exact",
+        description="exact (the exact transition whatever the step; default), midpoint"
+        " (coefficients frozen at each step's midpoint) or euler (Euler-Maruyama)",
     )
-    dt: Annotated[float, _number(gt=0, hint="use a positive (initial) time step")] = Field(
-        description="(initial) time step, e.g. dt: 0.05"
+    dt: Optional[Annotated[float, _number(gt=0, hint="use a positive (initial) time step")]] = (
+        Field(
+            None,
+            description="optional cap on the (initial) time step, e.g. dt: 0.05; without it the"
+            " exact integrator takes one step per output interval (required for midpoint and euler)",
+        )
     )
     dt_growth: Annotated[
         float,
         _number(ge=1, hint="use a geometric growth factor >= 1 (1 = constant step)"),
-    ] = Field(1.0, description="geometric step growth factor >= 1")
+    ] = Field(1.0, description="geometric growth factor >= 1 of the step cap dt")
     edmd: Optional[EdmdScene] = Field(
         None, description="EDMD scene (system/restitution/initial) for law: from_edmd"
     )
@@ -701,6 +709,17 @@ class Sbm(_Block):
 
     @model_validator(mode="after")
     def _law_keys(self) -> "Sbm":
+        if self.dt is None and self.integrator != "exact":
+            raise _fail(
+                f"required with integrator: {self.integrator} (its error grows with the step);"
+                " add a step, e.g. dt: 0.05, or use integrator: exact",
+                "dt",
+            )
+        if self.dt is None and self.dt_growth != 1.0:
+            raise _fail(
+                "grows the step cap dt, which is not set; add dt (e.g. dt: 0.05) or remove dt_growth",
+                "dt_growth",
+            )
         if self.tau_v is not None and (
             self.law != "from_edmd" or self.edmd is None or self.edmd.restitution.law != "constant"
         ):
@@ -1101,7 +1120,7 @@ class Spec(_Block):
                     " model: edmd only; remove it or set it to false",
                     "output.invariants",
                 )
-            if self.sbm.dt > self.sampling.t_end:
+            if self.sbm.dt is not None and self.sbm.dt > self.sampling.t_end:
                 raise _fail(
                     f"{_g(self.sbm.dt)} is longer than the run (sampling.t_end ="
                     f" {_g(self.sampling.t_end)}); use dt <= t_end",

@@ -43,6 +43,44 @@ def test_msd_and_velocity_correlation_against_theory():
     assert abs(z(c.mean(), sbm_velocity_correlation(5.0, 20.0, 25.0, 2.0, 2.0), c)) < 4
 
 
+def test_exact_steps_on_the_40_point_log_grid_only():
+    """Default steps: one exact transition per output interval of the 40-point log grid
+    (t = 0.04 ... 2000, the issue-17 scene); <R^2>, <v^2> at every time and <v(t1) v(t2)>
+    within 4 sigma of the theory at M = 1e5 (the midpoint scheme fails this)."""
+    spec = specs.parse_spec("""
+name: sbm-log-grid
+model: sbm
+sbm: {n_particles: 100000, law: ultraslow, D0: 2.0, tau0: 25.0, tau_v0: 2.0}
+sampling: {t_end: 2000.0, log_samples: 40}
+output: {trajectories: false}
+replicas: 1
+seed: 17
+backend: {arch: cpu}
+""")
+    times = specs.log_times(spec)[1:]
+    assert times.size == 40 and spec.sbm.dt is None
+    x, v = simulate(ULTRA, times, 100_000, dt=None, seed=17)
+    assert step_schedule(times[0], times[1]).size == 2  # a single step per output interval
+    for k, t in enumerate(times):
+        r2 = (x[k] ** 2).sum(-1)
+        assert abs(z(r2.mean(), sbm_msd(t, 25.0, 2.0, 2.0), r2)) < 4, t
+        v2 = (v[k] ** 2).mean(-1)
+        assert abs(z(v2.mean(), sbm_velocity_variance(t, 25.0, 2.0, 2.0), v2)) < 4, t
+    for k1, k2 in ((10, 20), (25, 30), (30, 39)):
+        c = (v[k1] * v[k2]).mean(-1)
+        th = sbm_velocity_correlation(times[k1], times[k2], 25.0, 2.0, 2.0)
+        assert abs(z(c.mean(), th, c)) < 4, (times[k1], times[k2])
+
+
+def test_exact_constants_reduce_to_the_ou_step_for_constant_coefficients():
+    """alpha = 1 (constant D, tau_v): the exact step's kernel constants are the OU step's."""
+    ou = SbmLaw(D0=1.0, tau0=1.0, tau_v0=2.0, alpha=1.0)
+    t0 = np.array([0.0, 3.0, 10.0])
+    t1 = t0 + np.array([1e-3, 0.7, 30.0])
+    np.testing.assert_allclose(step_constants(ou, t0, t1, "exact"), step_constants(ou, t0, t1, "midpoint"),
+                               rtol=1e-12, atol=1e-300)
+
+
 def test_ballistic_and_long_time_limits():
     x, v = simulate(ULTRA, np.array([0.02, 3000.0]), 50_000, dt=0.01, growth=1.002)
     r2 = (x[0] ** 2).sum(-1).mean()
@@ -52,11 +90,12 @@ def test_ballistic_and_long_time_limits():
     assert abs(z(R2.mean(), sbm_msd(3000.0, 25.0, 2.0, 2.0), R2)) < 4
 
 
-@pytest.mark.parametrize("dt", [0.01, 0.5, 4.0])
-def test_exact_integrator_is_exact_for_constant_coefficients(dt):
-    """alpha = 1: an Ornstein-Uhlenbeck process; the exact update has no step-size error."""
+@pytest.mark.parametrize("integrator, dt", [("exact", None), ("exact", 0.5), ("midpoint", 0.01),
+                                            ("midpoint", 4.0)])
+def test_exact_integrator_is_exact_for_constant_coefficients(integrator, dt):
+    """alpha = 1: an Ornstein-Uhlenbeck process; both OU updates have no step-size error."""
     ou = SbmLaw(D0=1.0, tau0=1.0, tau_v0=2.0, alpha=1.0)
-    x, v = simulate(ou, np.array([8.0]), 100_000, dt=dt)
+    x, v = simulate(ou, np.array([8.0]), 100_000, integrator, dt=dt)
     r2 = (x[0] ** 2).sum(-1)
     expected = 6 * 1.0 * (8.0 - 2.0 * (1 - np.exp(-8.0 / 2.0)))  # 6 D (t - tau (1 - e^-t/tau))
     assert abs(z(r2.mean(), expected, r2)) < 4
@@ -77,10 +116,11 @@ def test_euler_maruyama_converges_at_first_order():
 
 
 def test_tamsd_matches_its_exact_value():
+    """Default steps: one exact step per interval of the merged uniform and log grids."""
     spec = specs.parse_spec("""
 name: sbm-tamsd
 model: sbm
-sbm: {n_particles: 20000, law: ultraslow, D0: 2.0, tau0: 25.0, tau_v0: 2.0, integrator: exact, dt: 0.1}
+sbm: {n_particles: 20000, law: ultraslow, D0: 2.0, tau0: 25.0, tau_v0: 2.0, integrator: exact}
 sampling: {t_end: 400.0, log_samples: 10, uniform_dt: 1.0, uniform_t_max: 400.0}
 replicas: 2
 seed: 4
@@ -91,7 +131,7 @@ backend: {arch: cpu}
     res = runner.run_task(spec.to_yaml(), 0, 2)
     tm = tamsd(res.uniform_position, 1.0, lags=[1, 10, 50, 200], lengths=[400])
     th = sbm_tamsd(tm.lags, 400.0, 25.0, 2.0, 2.0)
-    pulls = (tm.mean[0] - th) / np.sqrt(tm.sem[0] ** 2 + (0.002 * th) ** 2)
+    pulls = (tm.mean[0] - th) / tm.sem[0]
     assert np.all(np.abs(pulls) < 4), (tm.mean[0], th, tm.sem[0])
 
 
@@ -108,6 +148,7 @@ def test_step_schedule_hits_every_output_and_grows():
     assert np.diff(e)[-2] > 10 * np.diff(e)[0]
     u = step_schedule(2.0, 3.0, 0.3)
     np.testing.assert_allclose(u, [2.0, 2.3, 2.6, 2.9, 3.0])
+    np.testing.assert_array_equal(step_schedule(2.0, 3.0), [2.0, 3.0])  # no cap: one step
 
 
 def test_sbm_dataset_through_the_harness_and_report(tmp_path):

@@ -495,9 +495,9 @@ BAD_VALUES = [
     ("sbm", "sbm.tau_v0", 0, "sbm.tau_v0", "must be > 0"),
     ("sbm", "sbm.tau_v0", "x", "sbm.tau_v0", "expected a number"),
     ("sbm", "sbm.alpha", 0.5, "sbm.alpha", "only used with law: power"),
-    ("sbm", "sbm.integrator", "rk4", "sbm.integrator", "exact | euler"),
+    ("sbm", "sbm.integrator", "rk4", "sbm.integrator", "exact | midpoint | euler"),
     ("sbm", "sbm.dt", 0, "sbm.dt", "must be > 0"),
-    ("sbm", "sbm.dt", None, "sbm.dt", "expected a number"),
+    ("sbm", "sbm.dt", "x", "sbm.dt", "expected a number"),
     ("sbm", "sbm.dt", 1e5, "sbm.dt", "longer than the run"),
     ("sbm", "sbm.dt_growth", 0.99, "sbm.dt_growth", "must be >= 1"),
     ("sbm", "sbm.dt_growth", "x", "sbm.dt_growth", "expected a number"),
@@ -548,7 +548,12 @@ def test_missing_required_keys():
     expect_error(edit(EDMD, "system.box_length"), "system.box_length", "required key is missing")
     expect_error(edit(EDMD, "restitution.law"), "restitution.law", "required key is missing")
     expect_error(edit(SBM, "sbm"), "sbm", "required with model: sbm")
-    expect_error(edit(SBM, "sbm.dt"), "sbm.dt", "required key is missing")
+    # dt is an optional cap for the exact integrator, required for midpoint and euler
+    assert parse_spec(edit(SBM, "sbm.dt")).sbm.dt is None
+    for integ in ("midpoint", "euler"):
+        expect_error(edit(edit(SBM, "sbm.dt"), "sbm.integrator", integ), "sbm.dt",
+                     f"required with integrator: {integ}")
+    expect_error(edit(edit(SBM, "sbm.dt"), "sbm.dt_growth", 1.01), "sbm.dt_growth", "dt, which is not set")
     expect_error(edit(SBM, "sbm.n_particles"), "sbm.n_particles", "required key is missing")
 
 

@@ -3,7 +3,8 @@
 Pure NumPy/SciPy. Modules: :mod:`.kinetic` (kinetic-theory parameters of a scene),
 :mod:`.constant` (constant restitution, Eqs. 1-7, S1-S9), :mod:`.viscoelastic`
 (Eqs. S10-S18 and the viscoelastic cooling law), :mod:`.sbm` (underdamped scaled
-Brownian motion, Eqs. 8-9). Equation numbers refer to the paper and its Supplement.
+Brownian motion, Eqs. 8-9), :mod:`.sbm_transition` (its exact Gaussian transition over a
+finite step). Equation numbers refer to the paper and its Supplement.
 """
 
 from .constant import (
@@ -20,6 +21,7 @@ from .sbm import (
     sbm_velocity_variance, ultraslow_sbm_msd_long_time, ultraslow_sbm_tamsd_asymptote,
     ultraslow_velocity_correlation,
 )
+from .sbm_transition import Transition, compose, ou_transition, sbm_transition
 from .viscoelastic import (
     VISCO_COOLING_COEFF, viscoelastic_bound_ballistic, viscoelastic_bound_sbm,
     viscoelastic_msd, viscoelastic_msd_long_time, viscoelastic_rescaled_time,
@@ -29,4 +31,4 @@ from .viscoelastic import (
 )
 
 __all__ = [name for name in dir() if not name.startswith("_")
-           and name not in {"constant", "kinetic", "sbm", "viscoelastic"}]
+           and name not in {"constant", "kinetic", "sbm", "sbm_transition", "viscoelastic"}]
