@@ -149,9 +149,54 @@ def step_constants(law: SbmLaw, t0, t1, integrator: str) -> np.ndarray:
     return out
 
 
-@ti.data_oriented
+@ti.kernel
+def _start_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), seed_lo: ti.u32, seed_hi: ti.u32,
+                  offset: ti.i32, v_sd: float):
+    for r, i in ti.ndrange(x.shape[0], x.shape[1]):
+        rr = ti.u32(r + offset)
+        g0, g1 = rng.normal2(seed_lo, seed_hi, ti.u32(i), ti.u32(0xFFFFFFFF), rr, ti.u32(STREAM_SBM))
+        g2, _g3 = rng.normal2(seed_lo, seed_hi, ti.u32(i), ti.u32(0xFFFFFFFE), rr, ti.u32(STREAM_SBM))
+        g = ti.Vector([g0, g1, g2]) * v_sd
+        for d in ti.static(range(3)):
+            v[r, i, d] = g[d]
+            x[r, i, d] = 0.0
+
+
+@ti.kernel
+def _steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), coef: ti.types.ndarray(),
+                  n: ti.i32, k0: ti.i64, seed_lo: ti.u32, seed_hi: ti.u32, offset: ti.i32, euler: ti.template()):
+    for r, i in ti.ndrange(x.shape[0], x.shape[1]):
+        xx = ti.Vector([x[r, i, 0], x[r, i, 1], x[r, i, 2]])
+        vv = ti.Vector([v[r, i, 0], v[r, i, 1], v[r, i, 2]])
+        rr = ti.u32(r + offset)
+        for s in range(n):
+            k = k0 + s
+            ks = ti.cast(k & ti.i64(0x7FFFFFFF), ti.u32)
+            a, drift, sd_v = coef[s, 0], coef[s, 1], coef[s, 2]
+            z0, z1, z2, z3 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks, rr, ti.u32(STREAM_SBM))
+            if ti.static(euler):
+                xx += vv * drift
+                vv = vv * a + ti.Vector([z0, z1, z2]) * sd_v
+            else:
+                c, sd_x = coef[s, 3], coef[s, 4]
+                z4, z5, _z6, _z7 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks | ti.u32(0x80000000), rr,
+                                               ti.u32(STREAM_SBM))
+                zv = ti.Vector([z0, z1, z2])
+                zx = ti.Vector([z3, z4, z5])
+                xx += vv * drift + zv * c + zx * sd_x
+                vv = vv * a + zv * sd_v
+        for d in ti.static(range(3)):
+            x[r, i, d] = xx[d]
+            v[r, i, d] = vv[d]
+
+
 class SBM:
-    """R replicas of M walkers; x, v: (R, M) vec3 fields [length], [length/time]."""
+    """R replicas of M walkers; x, v: (R, M, 3) NumPy arrays [length], [length/time].
+
+    The state lives in NumPy arrays that the kernels (module-level, so compiled once per
+    process and dtype, not once per model) update in place: a snapshot is a copy, and the
+    exact integrator, one step per output sample, pays no field-to-NumPy transfer.
+    """
 
     def __init__(self, replicas: int, n_walkers: int, integrator: str = "exact"):
         self.info = backend.ensure()
@@ -159,62 +204,27 @@ class SBM:
         self.euler = integrator == "euler"
         if integrator not in INTEGRATORS:
             raise ValueError(f"sbm.integrator: unknown {integrator!r}; use one of {', '.join(INTEGRATORS)}")
-        fp = self.info.fp
-        vec = ti.types.vector(3, fp)
-        self.x = ti.field(vec, shape=(self.R, self.M))
-        self.v = ti.field(vec, shape=(self.R, self.M))
+        dtype = np.float64 if self.info.fp == ti.f64 else np.float32
+        self.x = np.zeros((self.R, self.M, 3), dtype)
+        self.v = np.zeros((self.R, self.M, 3), dtype)
         self.step = 0  # steps done (the RNG's step counter)
-
-    @ti.kernel
-    def _start(self, seed_lo: ti.u32, seed_hi: ti.u32, offset: ti.i32, v_sd: float):
-        for r, i in ti.ndrange(self.R, self.M):
-            rr = ti.u32(r + offset)
-            g0, g1 = rng.normal2(seed_lo, seed_hi, ti.u32(i), ti.u32(0xFFFFFFFF), rr, ti.u32(STREAM_SBM))
-            g2, _g3 = rng.normal2(seed_lo, seed_hi, ti.u32(i), ti.u32(0xFFFFFFFE), rr, ti.u32(STREAM_SBM))
-            self.v[r, i] = ti.Vector([g0, g1, g2]) * v_sd
-            self.x[r, i] = ti.Vector([0.0, 0.0, 0.0])
-
-    @ti.kernel
-    def _steps(self, coef: ti.types.ndarray(), n: ti.i32, k0: ti.i64, seed_lo: ti.u32, seed_hi: ti.u32,
-               offset: ti.i32):
-        for r, i in ti.ndrange(self.R, self.M):
-            x = self.x[r, i]
-            v = self.v[r, i]
-            rr = ti.u32(r + offset)
-            for s in range(n):
-                k = k0 + s
-                ks = ti.cast(k & ti.i64(0x7FFFFFFF), ti.u32)
-                a, drift, sd_v = coef[s, 0], coef[s, 1], coef[s, 2]
-                z0, z1, z2, z3 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks, rr, ti.u32(STREAM_SBM))
-                if ti.static(self.euler):
-                    x += v * drift
-                    v = v * a + ti.Vector([z0, z1, z2]) * sd_v
-                else:
-                    c, sd_x = coef[s, 3], coef[s, 4]
-                    z4, z5, _z6, _z7 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks | ti.u32(0x80000000), rr,
-                                                   ti.u32(STREAM_SBM))
-                    zv = ti.Vector([z0, z1, z2])
-                    zx = ti.Vector([z3, z4, z5])
-                    x += v * drift + zv * c + zx * sd_x
-                    v = v * a + zv * sd_v
-            self.x[r, i] = x
-            self.v[r, i] = v
 
     def start(self, law: SbmLaw, seed: int, replica_offset: int = 0) -> None:
         self.seed = rng.split_seed(seed)
         self.offset = int(replica_offset)
-        self._start(*self.seed, self.offset, math.sqrt(law.D0 / law.tau_v0))
+        _start_kernel(self.x, self.v, *self.seed, self.offset, math.sqrt(law.D0 / law.tau_v0))
         self.step = 0
 
     def run(self, coef: np.ndarray) -> None:
         """Apply the steps of ``coef`` ((K, 6) from :func:`step_constants`)."""
         if len(coef):
-            self._steps(np.ascontiguousarray(coef, dtype=np.float64), len(coef), self.step, *self.seed,
-                        self.offset)
+            _steps_kernel(self.x, self.v, np.ascontiguousarray(coef, dtype=np.float64), len(coef), self.step,
+                          *self.seed, self.offset, self.euler)
             self.step += len(coef)
 
     def positions(self) -> np.ndarray:
-        return self.x.to_numpy().astype(np.float64)
+        """(R, M, 3) float64, a copy."""
+        return self.x.astype(np.float64)
 
     def velocities(self) -> np.ndarray:
-        return self.v.to_numpy().astype(np.float64)
+        return self.v.astype(np.float64)
