@@ -5,9 +5,7 @@ model: sbm
 sbm:
   n_particles: 4000
   law: from_edmd
-  integrator: exact
-  dt: 0.05
-  dt_growth: 1.0001
+  integrator: exact  # exact transitions: one step per output sample (no dt cap)
   edmd:
     system: {n_particles: 1000, box_length: 40.0, radius: 1.0, mass: 1.0}
     restitution: {law: viscoelastic, c1: 0.158, c2: 0.0150}

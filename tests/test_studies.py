@@ -19,12 +19,20 @@ def test_study_dataset_and_checks(tmp_path):
     out = studies.sbm_speed_error(specs.parse_spec(SPEC), [0.1, 0.2, 0.4, 0.8], tmp_path / "s.nc",
                                   log=lambda m: None)
     ds = xr.open_dataset(out)
-    assert dict(ds.sizes) == {"integrator": 2, "dt": 4}
-    for v in ("wall_s", "err_temperature", "err_msd", "err_tamsd", "floor_tamsd", "particle_steps_per_s"):
+    # exact, midpoint, euler over the 4 caps, and the exact integrator without a cap (dt = inf)
+    assert dict(ds.sizes) == {"integrator": 3, "dt": 5} and list(ds.integrator.values) == ["exact", "midpoint", "euler"]
+    assert np.isinf(ds.dt.values[-1])
+    for v in ("wall_s", "err_temperature", "err_msd", "err_tamsd", "floor_tamsd", "particle_steps_per_s",
+              "msd_pull_max"):
         assert v in ds and "units" in ds[v].attrs
+    assert np.isnan(ds.sel(integrator="euler").wall_s.values[-1])  # needs a cap: not run
     euler = ds.sel(integrator="euler").err_tamsd.values
-    assert euler[-1] > 4 * euler[0]  # grows with dt
-    assert float(ds.sel(integrator="exact").err_tamsd.max()) < 4 * float(ds.floor_tamsd.max())
+    assert euler[-2] > 4 * euler[0]  # grows with dt
+    ex = ds.sel(integrator="exact")
+    assert float(ex.err_tamsd.max()) < 4 * float(ds.floor_tamsd.max())
+    assert float(ex.msd_pull_max.max()) < 4  # at the floor at every log time, up to one step per interval
+    # one step per output interval costs less than the smallest cap
+    assert float(ex.particle_steps_per_s.isel(dt=-1)) > 0 and float(ex.wall_s.isel(dt=-1)) < float(ex.wall_s.isel(dt=0))
     verdicts = {c.name: c.verdict for c in report.run_checks(report.load(out))}
     assert verdicts["sbm-exact-tamsd"] == "pass" and verdicts["sbm-euler-order"] == "pass"
 
@@ -228,7 +236,7 @@ def test_cli_plain_sbm_spec_is_the_sbm_study_and_dt_is_sbm_only(tmp_path):
                            "--dt", "0.1", "0.4"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     ds = xr.open_dataset(out)
-    assert ds.attrs["study"] == "sbm-speed-error" and list(ds.dt.values) == [0.1, 0.4]
+    assert ds.attrs["study"] == "sbm-speed-error" and list(ds.dt.values) == [0.1, 0.4, np.inf]
     other = write_study(tmp_path, {"study": "tamsd-grid", "scene": PAPER, "lags": [1024]}, "grid.yaml")
     proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "study", str(other), "-o",
                            str(tmp_path / "g.nc"), "--dt", "0.1"], capture_output=True, text=True, timeout=300)

@@ -218,6 +218,8 @@ def _panels(t1, h, tau0, tau_v0, alpha):
 
 def _numeric(t1, t2, tau0, tau_v0, D0, alpha) -> Transition:
     shape = t1.shape
+    if t1.size == 0:
+        return Transition(*(np.zeros(shape) for _ in range(5)))
     t1f, hf = t1.ravel(), (t2 - t1).ravel()
     starts, lengths, owner = [], [], []
     for k, (lo, h) in enumerate(zip(t1f, hf)):

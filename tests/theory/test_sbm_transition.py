@@ -131,6 +131,8 @@ def test_beta_one_is_regular_and_errors():
     num = np.array(sbm_transition(1.0, 9.0, 2.0, 2.0, 1.0, method="numeric"))
     assert np.all(np.isfinite(tr))
     np.testing.assert_allclose(tr, num, rtol=1e-13)
+    for method in ("analytic", "numeric"):  # no steps: empty arrays
+        assert sbm_transition(np.zeros(0), np.zeros(0), 2.0, 2.0, 1.0, method=method).var_x.shape == (0,)
     with pytest.raises(ValueError, match="alpha = 0 only"):
         sbm_transition(0.0, 1.0, 2.0, 2.0, 1.0, alpha=0.5, method="analytic")
     with pytest.raises(ValueError, match="0 <= t1 <= t2"):
