@@ -9,7 +9,9 @@ table on stdout.
 
 Cases (issue 2): the paper scene (N = 1000, phi = 0.0654, eps = 0.8); elastic
 at phi = 0.0654 with N = 1e3, 1e5, 1e6; 64 replicas of the paper scene on 1
-and 2 threads.
+and 2 threads.  SBM (issue 17): 10^6 walkers, exact and Euler steps on 2 threads, and the
+exact kernel on 1 thread interleaved with the plain NumPy update (:func:`numpy_exact_steps`)
+on 1 thread, the baseline a user would write.
 """
 
 import argparse
@@ -51,6 +53,33 @@ SBM_CASES = {  # name: (walkers, integrator, threads)
     "sbm-exact-1e6": (1_000_000, "exact", 2),
     "sbm-euler-1e6": (1_000_000, "euler", 2),
 }
+#: the Taichi exact kernel and the plain NumPy update on one thread each, interleaved in one
+#: process (repetition by repetition, so a load change on the shared machine hits both)
+SBM_SIDE_BY_SIDE = ("sbm-exact-vs-numpy-1e6", 1_000_000)
+#: steps per timed SBM repetition (10^6 walkers: >= 0.3 s even at 10^8 particle-steps/s)
+SBM_STEPS = 30
+
+
+def numpy_exact_steps(x, v, coef, rng) -> None:
+    """The exact SBM update as a user would write it in NumPy (vectorised over walkers).
+
+    x, v: (M, 3) float64, updated in place; coef: (K, 6) from :func:`gg_taichi.sbm.step_constants`;
+    rng: ``np.random.default_rng`` (its ziggurat normals).  The baseline of ``make bench``.
+    """
+    for a, drift, sd_v, c, sd_x, _h in coef:
+        zv = rng.standard_normal(x.shape)
+        zx = rng.standard_normal(x.shape)
+        x += drift * v + c * zv + sd_x * zx
+        v *= a
+        v += sd_v * zv
+
+
+def _sbm_setup():
+    from .sbm import SbmLaw, step_schedule
+
+    law = SbmLaw(2.0, 25.0, 2.0, 0.0)
+    edges = step_schedule(0.0, SBM_STEPS * 0.05, 0.05)
+    return law, edges
 
 
 def _measure_sbm(name: str, repeats: int) -> dict:
@@ -59,17 +88,17 @@ def _measure_sbm(name: str, repeats: int) -> dict:
 
     m_walkers, integrator, threads = SBM_CASES[name]
     info = backend.init("cpu", "f64", threads=threads)
-    from .sbm import SBM, SbmLaw, step_constants, step_schedule
+    from .sbm import SBM, step_constants
 
-    law = SbmLaw(2.0, 25.0, 2.0, 0.0)
+    law, edges = _sbm_setup()
     t0 = time.perf_counter()
     model = SBM(1, m_walkers, integrator)
     model.start(law, 0)
-    edges = step_schedule(0.0, 5.0, 0.05)
     coef = step_constants(law, edges[:-1], edges[1:], integrator)
     model.run(coef[:1])
     model.positions()
     compile_s = time.perf_counter() - t0
+    model.run(coef)  # untimed warm-up repetition
     rates = []
     for _ in range(repeats):
         w0 = time.perf_counter()
@@ -79,6 +108,44 @@ def _measure_sbm(name: str, repeats: int) -> dict:
     return dict(case=name, walkers=m_walkers, integrator=integrator, threads=threads, compile_s=compile_s,
                 particle_steps_per_s=statistics.median(rates), particle_steps_per_s_min=min(rates),
                 particle_steps_per_s_max=max(rates), repeats=repeats, arch=info.arch)
+
+
+def _measure_sbm_side_by_side(repeats: int) -> dict:
+    """The Taichi exact kernel on 1 thread against :func:`numpy_exact_steps` on 1 thread,
+    alternating repetitions in one process; the speed-up is the median of the per-pair ratios."""
+    from . import backend
+
+    name, m_walkers = SBM_SIDE_BY_SIDE
+    info = backend.init("cpu", "f64", threads=1)
+    from .sbm import SBM, step_constants
+
+    law, edges = _sbm_setup()
+    coef = step_constants(law, edges[:-1], edges[1:], "exact")
+    model = SBM(1, m_walkers, "exact")
+    model.start(law, 0)
+    model.run(coef)  # compile and warm up
+    rng = np.random.default_rng(0)
+    x, v = model.positions()[0], model.velocities()[0]
+    numpy_exact_steps(x, v, coef[:2], rng)  # warm-up (page faults of the temporaries)
+    tai, npy = [], []
+    for _ in range(repeats):
+        w0 = time.perf_counter()
+        model.run(coef)
+        model.positions()
+        tai.append(len(coef) * m_walkers / (time.perf_counter() - w0))
+        w0 = time.perf_counter()
+        numpy_exact_steps(x, v, coef, rng)
+        npy.append(len(coef) * m_walkers / (time.perf_counter() - w0))
+    ratios = [a / b for a, b in zip(tai, npy)]
+
+    def entry(label, rates):
+        return dict(case=f"{name}:{label}", walkers=m_walkers, integrator=label, threads=1,
+                    particle_steps_per_s=statistics.median(rates), particle_steps_per_s_min=min(rates),
+                    particle_steps_per_s_max=max(rates), repeats=repeats, arch=info.arch)
+
+    return dict(case=name, entries=[entry("exact-1thread", tai), entry("numpy-exact", npy)],
+                speedup_per_core=statistics.median(ratios), speedup_min=min(ratios), speedup_max=max(ratios),
+                load_average=os.getloadavg()[0] if hasattr(os, "getloadavg") else None)
 
 
 def _measure_sampling(repeats: int, cell_factor: float) -> dict:
@@ -116,6 +183,8 @@ def _measure(name: str, repeats: int, cell_factor: float) -> dict:
 
     if name in SBM_CASES:
         return _measure_sbm(name, repeats)
+    if name == SBM_SIDE_BY_SIDE[0]:
+        return _measure_sbm_side_by_side(repeats)
     if name == SAMPLING_CASE[0]:
         return _measure_sampling(repeats, cell_factor)
 
@@ -193,7 +262,13 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
         warm = _child("paper-eps0.8", 1, cell_factor, cache)
         for name in cases:
             results.append(_child(name, repeats, cell_factor, cache))
-        sbm = [_child(name, repeats, cell_factor, cache) for name in SBM_CASES] if sbm else []
+        side = None
+        if sbm:
+            sbm = [_child(name, repeats, cell_factor, cache) for name in SBM_CASES]
+            side = _child(SBM_SIDE_BY_SIDE[0], repeats, cell_factor, cache)
+            sbm += side.pop("entries")
+        else:
+            sbm = []
         sampling = _child(SAMPLING_CASE[0], repeats, cell_factor, cache)
     for r in results:  # the report reads every figure from the results list
         r["compile_cold_s"] = cold["compile_s"]
@@ -201,7 +276,7 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
     doc = dict(host=platform.node(), machine=platform.machine(), cpus=os.cpu_count(),
                python=platform.python_version(), date=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                compile_cold_s=cold["compile_s"], compile_warm_s=warm["compile_s"],
-               repeats=repeats, results=results, sbm=sbm, sampling=sampling)
+               repeats=repeats, results=results, sbm=sbm, sbm_side_by_side=side, sampling=sampling)
     atomic_write(out_path, json.dumps(doc, indent=2))
     return doc
 
@@ -223,10 +298,15 @@ def table(doc: dict) -> str:
             f"{r.get('collisions_per_cpu_s', float('nan')):>10.3g}")
     if doc.get("sbm"):
         lines.append("")
-        lines.append("SBM (paper Eq. 8), 10^6 walkers, f64, 2 threads: particle-steps/s (min-max)")
+        lines.append("SBM (paper Eq. 8), 10^6 walkers, f64: particle-steps/s (min-max)")
         for r in doc["sbm"]:
-            lines.append(f"  {r['integrator']:6} {r['particle_steps_per_s']:.3g} "
+            lines.append(f"  {r['integrator']:14} {r.get('threads', 2)} thr. {r['particle_steps_per_s']:.3g} "
                          f"({r['particle_steps_per_s_min']:.3g}-{r['particle_steps_per_s_max']:.3g})")
+        side = doc.get("sbm_side_by_side")
+        if side:
+            lines.append(f"  Taichi exact / NumPy exact, 1 thread each, interleaved: {side['speedup_per_core']:.2f}x "
+                         f"per core ({side['speedup_min']:.2f}-{side['speedup_max']:.2f}; load average "
+                         f"{side['load_average']:.2f})")
     smp = doc.get("sampling")
     if smp:
         lines.append("")

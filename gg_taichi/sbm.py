@@ -16,7 +16,9 @@ Integrators (``sbm.integrator``):
 ``sbm.dt`` / ``sbm.dt_growth`` cap the step (required for midpoint and euler).
 The per-step constants are computed once per step in NumPy (shared by all walkers); the
 walkers advance in a Taichi kernel, parallel over (replica, walker).  Gaussian numbers come
-from Philox keyed by (seed, replica, walker, step), so results do not depend on thread order.
+from Philox keyed by (seed, replica, walker, step), so results do not depend on thread order:
+by default a ziggurat on Philox4x32-7 words (:mod:`gg_taichi.sbm_normals`, ~4x cheaper than
+Box-Muller per step, docs/performance.md), Box-Muller with ``normal_draw="box-muller"``.
 """
 
 import math
@@ -26,6 +28,7 @@ import numpy as np
 
 from . import backend
 from .backend import ti
+from . import sbm_normals as normals
 from .engine import rng
 
 STREAM_SBM = 7
@@ -78,6 +81,9 @@ def law_from_spec(sbm) -> SbmLaw:
 #: the integrators of ``sbm.integrator``; those that need a step cap ``sbm.dt``
 INTEGRATORS = ("exact", "midpoint", "euler")
 NEEDS_DT = ("midpoint", "euler")
+#: the kernel's normal draws: ``ziggurat`` on Philox4x32-7 (default, :mod:`gg_taichi.sbm_normals`) or
+#: ``box-muller`` on Philox4x32-10 (:func:`gg_taichi.engine.rng.normal4`, the draw before issue 17)
+NORMAL_DRAWS = ("ziggurat", "box-muller")
 
 
 def step_schedule(t_start, t_stop, dt0=None, growth=1.0):
@@ -164,7 +170,8 @@ def _start_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), seed
 
 @ti.kernel
 def _steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), coef: ti.types.ndarray(),
-                  n: ti.i32, k0: ti.i64, seed_lo: ti.u32, seed_hi: ti.u32, offset: ti.i32, euler: ti.template()):
+                  n: ti.i32, k0: ti.i64, seed_lo: ti.u32, seed_hi: ti.u32, offset: ti.i32,
+                  zig: ti.types.ndarray(ndim=2), euler: ti.template(), ziggurat: ti.template()):
     for r, i in ti.ndrange(x.shape[0], x.shape[1]):
         xx = ti.Vector([x[r, i, 0], x[r, i, 1], x[r, i, 2]])
         vv = ti.Vector([v[r, i, 0], v[r, i, 1], v[r, i, 2]])
@@ -173,16 +180,32 @@ def _steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), coef
             k = k0 + s
             ks = ti.cast(k & ti.i64(0x7FFFFFFF), ti.u32)
             a, drift, sd_v = coef[s, 0], coef[s, 1], coef[s, 2]
-            z0, z1, z2, z3 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks, rr, ti.u32(STREAM_SBM))
+            zv = ti.Vector([0.0, 0.0, 0.0])
+            zx = ti.Vector([0.0, 0.0, 0.0])
+            if ti.static(ziggurat):  # one Philox-7 word per normal (sbm_normals)
+                w0, w1, w2, w3 = normals.philox4x32_7(ti.u32(i), ks, rr, ti.u32(STREAM_SBM), seed_lo, seed_hi)
+                if ti.static(euler):
+                    z0, z1, z2 = normals.ziggurat3(w0, w1, w2, zig, seed_lo, seed_hi, ti.u32(i), ks, rr)
+                    zv = ti.Vector([z0, z1, z2])
+                else:
+                    w4, w5, _w6, _w7 = normals.philox4x32_7(ti.u32(i), ks | ti.u32(0x80000000), rr,
+                                                            ti.u32(STREAM_SBM), seed_lo, seed_hi)
+                    z0, z1, z2, z3, z4, z5 = normals.ziggurat6(w0, w1, w2, w3, w4, w5, zig, seed_lo, seed_hi,
+                                                               ti.u32(i), ks, rr)
+                    zv = ti.Vector([z0, z1, z2])
+                    zx = ti.Vector([z3, z4, z5])
+            else:  # Box-Muller on Philox-10 (engine.rng.normal4), the draw before issue 17
+                z0, z1, z2, z3 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks, rr, ti.u32(STREAM_SBM))
+                zv = ti.Vector([z0, z1, z2])
+                if ti.static(not euler):
+                    z4, z5, _z6, _z7 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks | ti.u32(0x80000000), rr,
+                                                   ti.u32(STREAM_SBM))
+                    zx = ti.Vector([z3, z4, z5])
             if ti.static(euler):
                 xx += vv * drift
-                vv = vv * a + ti.Vector([z0, z1, z2]) * sd_v
+                vv = vv * a + zv * sd_v
             else:
                 c, sd_x = coef[s, 3], coef[s, 4]
-                z4, z5, _z6, _z7 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks | ti.u32(0x80000000), rr,
-                                               ti.u32(STREAM_SBM))
-                zv = ti.Vector([z0, z1, z2])
-                zx = ti.Vector([z3, z4, z5])
                 xx += vv * drift + zv * c + zx * sd_x
                 vv = vv * a + zv * sd_v
         for d in ti.static(range(3)):
@@ -198,13 +221,17 @@ class SBM:
     exact integrator, one step per output sample, pays no field-to-NumPy transfer.
     """
 
-    def __init__(self, replicas: int, n_walkers: int, integrator: str = "exact"):
+    def __init__(self, replicas: int, n_walkers: int, integrator: str = "exact", normal_draw: str = "ziggurat"):
         self.info = backend.ensure()
         self.R, self.M = int(replicas), int(n_walkers)
         self.euler = integrator == "euler"
         if integrator not in INTEGRATORS:
             raise ValueError(f"sbm.integrator: unknown {integrator!r}; use one of {', '.join(INTEGRATORS)}")
+        if normal_draw not in NORMAL_DRAWS:
+            raise ValueError(f"normal_draw: unknown {normal_draw!r}; use one of {', '.join(NORMAL_DRAWS)}")
+        self.ziggurat = normal_draw == "ziggurat"
         dtype = np.float64 if self.info.fp == ti.f64 else np.float32
+        self.zig = normals.ziggurat_tables(dtype)
         self.x = np.zeros((self.R, self.M, 3), dtype)
         self.v = np.zeros((self.R, self.M, 3), dtype)
         self.step = 0  # steps done (the RNG's step counter)
@@ -219,7 +246,7 @@ class SBM:
         """Apply the steps of ``coef`` ((K, 6) from :func:`step_constants`)."""
         if len(coef):
             _steps_kernel(self.x, self.v, np.ascontiguousarray(coef, dtype=np.float64), len(coef), self.step,
-                          *self.seed, self.offset, self.euler)
+                          *self.seed, self.offset, self.zig, self.euler, self.ziggurat)
             self.step += len(coef)
 
     def positions(self) -> np.ndarray:
