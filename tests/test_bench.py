@@ -44,3 +44,23 @@ def test_bench_rejects_zero_repeats(capsys):
     assert bench.main(["--repeats", "0", "-o", "/nonexistent/never-written.json"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--repeats" in err
+
+
+def test_numpy_baseline_is_the_same_update():
+    """The NumPy baseline of the SBM case takes the same exact steps: <v^2> and <R^2> after
+    5 steps of the ultraslow law from a thermal start are the theory's (4 sigma, M = 2e5)."""
+    import numpy as np
+
+    from gg_taichi.sbm import SbmLaw, step_constants
+    from gg_taichi.theory import sbm_msd, sbm_velocity_variance
+
+    law = SbmLaw(2.0, 25.0, 2.0, 0.0)
+    edges = np.array([0.0, 0.5, 3.0, 10.0, 40.0, 100.0])
+    rng = np.random.default_rng(3)
+    M = 200_000
+    x = np.zeros((M, 3))
+    v = rng.standard_normal((M, 3)) * np.sqrt(law.D0 / law.tau_v0)
+    bench.numpy_exact_steps(x, v, step_constants(law, edges[:-1], edges[1:], "exact"), rng)
+    v2, r2 = (v**2).mean(-1), (x**2).sum(-1)
+    assert abs(v2.mean() - sbm_velocity_variance(100.0, 25.0, 2.0, 2.0)) < 4 * v2.std() / np.sqrt(M)
+    assert abs(r2.mean() - sbm_msd(100.0, 25.0, 2.0, 2.0)) < 4 * r2.std() / np.sqrt(M)
