@@ -191,13 +191,20 @@ def ziggurat3(w0, w1, w2, zig: ti.template(), k0, k1, c0, c1, c2):
     z0, a0 = ziggurat_fast(w0, zig)
     z1, a1 = ziggurat_fast(w1, zig)
     z2, a2 = ziggurat_fast(w2, zig)
-    if not (a0 and a1 and a2):
-        if not a0:
-            z0 = ziggurat_slow(w0, zig, k0, k1, c0, c1, c2, ti.u32(0))
-        if not a1:
-            z1 = ziggurat_slow(w1, zig, k0, k1, c0, c1, c2, ti.u32(1))
-        if not a2:
-            z2 = ziggurat_slow(w2, zig, k0, k1, c0, c1, c2, ti.u32(2))
+    mask = ti.select(a0, 0, 1) | ti.select(a1, 0, 2) | ti.select(a2, 0, 4)
+    while mask != 0:
+        j = 0
+        while (mask >> j) & 1 == 0:
+            j += 1
+        mask = mask & ~(1 << j)
+        z = ziggurat_slow(ti.select(j == 0, w0, ti.select(j == 1, w1, w2)), zig, k0, k1, c0, c1, c2,
+                          ti.cast(j, ti.u32))
+        if j == 0:
+            z0 = z
+        elif j == 1:
+            z1 = z
+        else:
+            z2 = z
     return z0, z1, z2
 
 
