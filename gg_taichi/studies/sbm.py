@@ -43,7 +43,13 @@ def _errors(spec, res, law):
         lag = max(dt_u, round(length / 100 / dt_u) * dt_u)
         tm = tamsd(res.uniform_position, dt_u, lags=[lag], lengths=[length])
         th = float(sbm_tamsd(tm.lags[0], tm.lengths[0], law.tau0, law.tau_v0, law.D0, alpha=law.alpha))
-        out.update(err_tamsd=abs(tm.mean[0, 0] / th - 1), floor_tamsd=float(tm.sem[0, 0] / th), tamsd_lag=lag)
+        # the floor from the scatter of the R x N walkers' own TAMSDs (independent walkers): the
+        # SE over R replicas that tamsd() reports is itself noisy for R = 2
+        m = int(round(lag / dt_u))
+        pos = res.uniform_position
+        per_walker = ((pos[:, m:] - pos[:, :-m]) ** 2).sum(-1).mean(1)  # (R, N)
+        se = per_walker.std() / np.sqrt(per_walker.size)
+        out.update(err_tamsd=abs(tm.mean[0, 0] / th - 1), floor_tamsd=float(se / th), tamsd_lag=lag)
     return out
 
 
