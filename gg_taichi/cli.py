@@ -70,7 +70,8 @@ def _parser():
     st.add_argument("spec", help="study spec (YAML)")
     st.add_argument("-o", "--out", required=True, help="study dataset (netCDF)")
     st.add_argument("--dt", type=float, nargs="+",
-                    help="sbm-speed-error only: step sizes (default: the spec's dt list, else sbm.dt x 1, 2, ..., 64)")
+                    help="sbm-speed-error only: step caps (default: the spec's dt list, else sbm.dt x 1, 2, ..., 64; "
+                         "the exact integrator also runs uncapped, dt = inf)")
     sub.add_parser("bench", help="measure the engine (see `gg-taichi bench --help`)", add_help=False)
     return p
 

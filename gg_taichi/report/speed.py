@@ -33,8 +33,8 @@ def study_checks(ds) -> list[Check]:
         out.append(Check(f"sbm-exact-{name}", verdict(ratio <= 4), expected="<= 4 floors", measured=ratio,
                          tolerance=4.0,
                          reason=f"exact integrator: |error of {name}| / statistical floor, worst over dt "
-                                f"{ds.dt.values.min():.3g}..{ds.dt.values.max():.3g} (exact for frozen "
-                                "coefficients; 4 floors: a 4 sigma excursion)"))
+                                f"{ds.dt.values.min():.3g}..{ds.dt.values.max():.3g} (exact transitions of "
+                                "the time-dependent law; 4 floors: a 4 sigma excursion)"))
     if "err_tamsd" in ds:
         dt = ds.dt.values
         err = eu.err_tamsd.values
@@ -72,7 +72,7 @@ def default_mask(ds) -> np.ndarray | None:
         from .common import scene
 
         sbm = scene(ds).sbm
-        spec = {"integrator": sbm.integrator, "dt": str(sbm.dt)}
+        spec = {"integrator": sbm.integrator, "dt": str(sbm.dt if sbm.dt is not None else float("inf"))}
     if not spec:
         return None
     mask = np.ones(shape, dtype=bool)
@@ -186,10 +186,11 @@ def bench_figures(doc) -> list[tuple[str, str]]:
         ax.bar(range(len(sbm)), v, yerr=[v - np.array([r.get("particle_steps_per_s_min", np.nan) for r in sbm]),
                                          np.array([r.get("particle_steps_per_s_max", np.nan) for r in sbm]) - v],
                capsize=3, color="tab:green")
-        ax.set_xticks(range(len(sbm)), [f"{r['integrator']}\n{r['walkers']:g} walkers" for r in sbm], fontsize=8)
+        ax.set_xticks(range(len(sbm)), [f"{r['integrator']}\n{r.get('threads', 2)} thr." for r in sbm], fontsize=8)
         ax.set(ylabel="particle steps per second [1/s]", title="SBM integrators (Eq. 8)")
-        out.append(("SBM integrator speed: the exact Ornstein-Uhlenbeck update costs about as much per step as "
-                    "Euler-Maruyama, so its exactness at any step (see the speed-against-error study) is free.",
+        out.append(("SBM integrator speed (particle-steps per second; numpy-exact: the same exact update in "
+                    "vectorised NumPy on one thread, the baseline a user would write): the exact transition costs "
+                    "about as much per step as Euler-Maruyama, and it needs one step per output interval.",
                     png(fig)))
     return out
 
