@@ -3,13 +3,19 @@
 Everything else imports ``ti`` from here, so that a maintained fork of Taichi
 can replace 1.7.4 by changing this file alone.  Importing it starts nothing:
 :func:`init` is the single explicit initialisation (HOOMD-style auto-select:
-``arch="auto"`` takes a GPU when one with the needed precision exists, else the
-CPU, and says which).
+``arch="auto"`` takes a GPU when one with the needed precision exists and runs
+the engine's kernels, else the CPU, and says which).
+
+SPIR-V backends (Vulkan, Metal) are asked, not Taichi's extension table: a tiny
+f64 kernel shows whether the device has real 64-bit floats, and a long loop
+whether the driver caps the loop iterations of an invocation (Mesa's lavapipe
+ends every loop after 65535 iterations in all, silently).
 """
 
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass
 
 import taichi as ti
@@ -31,6 +37,9 @@ class BackendInfo:
     precision: str  #: "f64" or "f32"
     threads: int | None  #: CPU threads (None: Taichi's default)
     taichi_version: str
+    #: loop iterations one invocation may run in all before the driver ends its loops
+    #: (lavapipe: 65535); None: no cap.  Engines split their work to stay below it.
+    loop_limit: int | None = None
 
     @property
     def fp(self):
@@ -45,9 +54,61 @@ def _arch_obj(name: str):
 
 
 def _supports_f64(arch_name: str) -> bool:
-    from taichi.lang.misc import is_extension_supported
+    """Real 64-bit floats on the running backend (Taichi started with default_fp f64).
 
-    return bool(is_extension_supported(_arch_obj(arch_name), ti.extension.data64))
+    CPU and CUDA have them; Metal never.  Vulkan: Taichi's static table says no even
+    where the device has shaderFloat64, so the device is asked: (1 + 1e-12) - 1 in two
+    kernels (no compile-time folding) is 1.000088900582341e-12 in f64, 0 in f32.
+    """
+    if arch_name in ("cpu", "cuda"):
+        return True
+    if arch_name == "metal":
+        return False
+    import numpy as np
+
+    try:
+        a = ti.field(ti.f64, shape=2)
+        b = ti.field(ti.f64, shape=2)
+
+        @ti.kernel
+        def add():
+            for k in range(2):
+                b[k] = a[k] + 1e-12
+
+        @ti.kernel
+        def sub():
+            for k in range(2):
+                b[k] = b[k] - a[k]
+
+        a.from_numpy(np.array([1.0, 1.0]))
+        add()
+        sub()
+        got = b.to_numpy()
+    except Exception:  # noqa: BLE001 -- a device without f64 fails to compile or launch it
+        return False
+    want = (np.float64(1.0) + np.float64(1e-12)) - np.float64(1.0)
+    return bool(np.all(got == want))
+
+
+def _loop_limit(arch_name: str) -> int | None:
+    """The loop iterations an invocation of this backend may run before its loops are cut
+    (lavapipe: 65535, with no error); None when a loop of 2^17 iterations completes."""
+    if arch_name in ("cpu", "cuda"):
+        return None
+    n = 1 << 17
+    out = ti.field(ti.i32, shape=1)
+
+    @ti.kernel
+    def count():  # no annotated argument: this module's annotations are strings
+        for k in range(1):
+            c = 0
+            for _ in range(n):
+                c += 1
+            out[k] = c
+
+    count()
+    got = int(out.to_numpy()[0])
+    return None if got >= n else got
 
 
 def _try_init(arch_name: str, precision: str, threads: int | None, quiet: bool) -> bool:
@@ -70,7 +131,7 @@ def _try_init(arch_name: str, precision: str, threads: int | None, quiet: bool) 
 
 
 def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
-         quiet: bool = True) -> BackendInfo:
+         quiet: bool = True, probe=None) -> BackendInfo:
     """Initialise Taichi once for this process and return what was started.
 
     arch: one of :data:`ARCHES`. ``auto`` tries cuda, vulkan, metal (in that
@@ -78,6 +139,10 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
     precision: ``"f64"`` (default) or ``"f32"``; ``f64`` on a backend without
       64-bit floats raises :class:`BackendError` (never a silent downgrade).
     threads: CPU worker threads (``cpu_max_num_threads``); None = all cores.
+    probe: a callable run on a GPU backend once it has started (the caller's first
+      compile: e.g. a tiny engine); an exception from it means the backend cannot run
+      the engine's kernels.  ``auto`` then falls back to the next candidate with one
+      line on stderr; an explicit arch raises :class:`BackendError`.
 
     A second call with the same arguments returns the existing backend; with
     different ones it raises, because Taichi fields die with a re-init.
@@ -97,9 +162,17 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
     threads = threads if threads is not None else _env_threads()
     candidates = ["cuda", "vulkan", "metal", "cpu"] if arch == "auto" else [arch]
     for name in candidates:
-        if not _try_init(name, precision, threads, quiet):
+        try:
+            started = _try_init(name, precision, threads, quiet)
+        except Exception as exc:  # noqa: BLE001 -- a driver that fails to start is "not available"
+            started = False
             if arch != "auto":
                 ti.reset()
+                raise BackendError(f"backend.arch: {name} failed to start ({_first_line(exc)}); "
+                                   "use arch: cpu or auto") from None
+        if not started:
+            ti.reset()
+            if arch != "auto":
                 raise BackendError(
                     f"backend.arch: {name} is not available on this machine; use arch: cpu or auto")
             continue
@@ -109,9 +182,25 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
                 raise BackendError(
                     f"backend.precision: {name} has no 64-bit floats here; use precision: f32 or arch: cpu")
             continue
-        _current = BackendInfo(name, precision, threads, ".".join(map(str, ti.__version__)))
+        _current = BackendInfo(name, precision, threads, ".".join(map(str, ti.__version__)), _loop_limit(name))
+        if probe is not None and name != "cpu":
+            try:
+                probe()
+            except Exception as exc:  # noqa: BLE001 -- any failure of the first compile or run
+                _current = None
+                ti.reset()
+                why = f"{name} cannot run the engine's kernels ({_first_line(exc)})"
+                if arch != "auto":
+                    raise BackendError(f"backend.arch: {why}; use arch: cpu or auto") from None
+                print(f"gg-taichi: backend {why}; trying the next backend", file=sys.stderr)
+                continue
         return _current
     raise BackendError("no Taichi backend could start; install a CPU build of taichi")  # pragma: no cover
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return (text[0] if text else type(exc).__name__)[:300]
 
 
 def _env_threads() -> int | None:

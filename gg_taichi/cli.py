@@ -131,6 +131,11 @@ def _study(args) -> int:
         fn(study, scene, args.out, log=log, source=args.spec, **opts)
     except (specs.SpecError, backend.BackendError) as exc:
         return _fail(str(exc))
+    except RuntimeError as exc:
+        msg = _taichi_failure(exc)
+        if msg is None:
+            raise
+        return _fail(msg)
     except KeyboardInterrupt:
         return _fail(f"interrupted; no study dataset was written. Rerun: gg-taichi study {args.spec} -o {args.out}",
                      EXIT_INTERRUPTED)
@@ -138,6 +143,24 @@ def _study(args) -> int:
         return _fail(f"{exc.filename or args.out}: {exc.strerror or exc}; check the path")
     print(f"wrote: {args.out}", file=sys.stderr)
     return EXIT_OK
+
+
+def _taichi_failure(exc: BaseException) -> str | None:
+    """One line for an error raised inside Taichi (a kernel that a backend cannot compile or
+    run: SPIR-V codegen, a driver); None for anything else, which stays a bug to see."""
+    import traceback
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    if not frames or ("/taichi/" not in frames[-1].filename.replace("\\", "/")
+                      and not type(exc).__module__.startswith("taichi")):
+        return None
+    from . import backend
+
+    cur = backend.current()
+    where = cur.arch if cur is not None else "the backend"
+    text = str(exc).strip().splitlines()
+    return (f"backend.arch: Taichi failed on {where} ({(text[0] if text else type(exc).__name__)[:300]}); "
+            "use --arch cpu")
 
 
 def _rerun_command(argv) -> str:
@@ -168,6 +191,11 @@ def _run(spec, args, argv) -> int:
         return _fail(str(exc))
     except harness.RunStopped as exc:
         return _fail(str(exc), EXIT_PHYSICS)
+    except RuntimeError as exc:
+        msg = _taichi_failure(exc)
+        if msg is None:
+            raise
+        return _fail(msg)
     except KeyboardInterrupt:
         return _fail(f"interrupted; no dataset was left half-written (finished ones are kept). "
                      f"Rerun: {_rerun_command(argv)}", EXIT_INTERRUPTED)

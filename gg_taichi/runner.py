@@ -98,13 +98,43 @@ def invariants(position, velocity, box_length: float, radius: float):
 
 
 def ensure_backend(spec, arch: str | None = None):
+    """The backend the spec (or ``arch``) asks for.  A GPU backend must first run a small
+    scene of the spec's model (:func:`smoke_test`): with ``auto`` one that cannot falls
+    back to the next candidate (one line on stderr), an explicit one is a BackendError."""
     from . import backend
 
     want = arch or spec.backend.arch
     cur = backend.current()
     if cur is not None and (want in ("auto", cur.arch)) and cur.precision == spec.backend.precision:
         return cur
-    return backend.init(want, spec.backend.precision)
+    return backend.init(want, spec.backend.precision, probe=lambda: smoke_test(spec))
+
+
+def smoke_test(spec) -> None:
+    """Compile and run a small scene with the spec's model and collision law on the
+    running backend; raises if a kernel fails to compile, or runs wrongly (no events,
+    a truncated event loop: EventLoopFailure, or non-finite walkers)."""
+    if spec.model == "sbm":
+        from . import sbm as sbm_mod
+
+        model = sbm_mod.SBM(2, 8, spec.sbm.integrator)
+        law = sbm_mod.SbmLaw(1.0, 1.0, 0.5, 0.0)
+        model.start(law, 1)
+        model.run(sbm_mod.step_constants(law, np.arange(4) * 0.1, np.arange(1, 5) * 0.1, spec.sbm.integrator))
+        if not np.all(np.isfinite(model.positions())) or not np.any(model.positions() != 0):
+            raise RuntimeError("the SBM kernel gave no finite motion")
+        return
+    from .engine import EDMD, Box, Regularization, restitution_law
+
+    rest = spec.restitution
+    law = restitution_law(rest.law, value=rest.value, c1=rest.c1, c2=rest.c2)
+    eng = EDMD(Box(32, 16.0), law, replicas=2, regularization=Regularization(tc=rest.tc, v_star=rest.v_star),
+               track_virial=_invariants(spec))
+    eng.initialize(1.0, "random", 1)
+    eng.advance(2.0, chunk_events=64)  # chunks of 64 events: the popped-events check runs
+    s = eng.snapshot(2.0)
+    if not np.all(s.n_collisions > 0) or not np.all(np.isfinite(s.velocity)):
+        raise RuntimeError("the event loop ran no collisions in a small gas")
 
 
 #: uniform-grid samples buffered before they go to a sink (bounds memory)

@@ -190,10 +190,14 @@ class SBM:
 
     def run(self, coef: np.ndarray) -> None:
         """Apply the steps of ``coef`` ((K, 6) from :func:`step_constants`)."""
-        if len(coef):
-            self._steps(np.ascontiguousarray(coef, dtype=np.float64), len(coef), self.step, *self.seed,
-                        self.offset)
-            self.step += len(coef)
+        fp = np.float64 if self.info.precision == "f64" else np.float32  # an f32 run holds no f64
+        # launches of at most loop_limit / 2 steps where the driver caps the loop iterations
+        # of an invocation (lavapipe); same bits: each step is keyed by its own number
+        most = len(coef) if self.info.loop_limit is None else max(1, self.info.loop_limit // 2)
+        for k in range(0, len(coef), max(most, 1)):
+            part = coef[k:k + most]
+            self._steps(np.ascontiguousarray(part, dtype=fp), len(part), self.step, *self.seed, self.offset)
+            self.step += len(part)
 
     def positions(self) -> np.ndarray:
         return self.x.to_numpy().astype(np.float64)

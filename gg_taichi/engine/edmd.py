@@ -53,6 +53,11 @@ class CollapseError(RuntimeError):
     """The event rate diverged (inelastic collapse) or simulated time stalled."""
 
 
+class EventLoopFailure(backend.BackendError):
+    """The event loop carried out no event at all where it had events to do: the backend
+    runs the kernel wrongly (a broken driver or kernel), not a physical stop."""
+
+
 #: the remedy every collapse message names
 COLLAPSE_REMEDY = ("regularise the collisions with restitution.tc (TC model) or restitution.v_star "
                    "(elastic below an impact speed), or lower the volume fraction")
@@ -195,18 +200,32 @@ class EDMD:
         # the scan gathers the occupied cells first while the state sits in a CPU core's cache
         # (see _predict; a remedy for the CPU's branch predictor, so not on GPUs)
         self._gather = self.info.arch == "cpu" and N <= GATHER_MAX_N
-        self.st = State(self.R, N, M, self.fp, self.tiny, tc_model=self.reg.tc is not None, gather=self._gather)
+        # 8-byte fields before the State's (which puts its own first) and 4-byte ones after:
+        # SPIR-V backends do not align a field behind an odd number of 4-byte words (state.py)
+        kk = max(int(record_events), 1)
+        self.attempts = ti.field(ti.i64, shape=self.R)  # placement draws so far
+        self.popped = ti.field(ti.i64, shape=self.R)  # events popped by the last _advance
+
+        def fp_fields():
+            self.t_begin = ti.field(self.fp, shape=self.R)  # t_now when _advance last started
+            self.log_t = ti.field(self.fp, shape=(self.R, kk))
+            self.log_v = ti.field(ti.types.vector(6, self.fp), shape=(self.R, kk))
+
+        if self.fp == ti.f64:
+            fp_fields()
+        self.st = State(self.R, N, M, self.fp, self.tiny, tc_model=self.reg.tc is not None, gather=self._gather,
+                        records=self.info.arch == "cpu")
+        if self.fp != ti.f64:
+            fp_fields()
         params = np.concatenate([self.law.params(), [self.reg.v_star or 0.0, self.reg.tc or 0.0]])
-        self.st.law_p.from_numpy(params.astype(np.float64 if self.fp == ti.f64 else np.float32))
+        self._np_fp = np.float64 if self.fp == ti.f64 else np.float32  # host arrays the kernels see
+        self.st.law_p.from_numpy(params.astype(self._np_fp))
         self.K = int(record_events)
-        vec = ti.types.vector(3, self.fp)
         kk = max(self.K, 1)
-        self.log_t = ti.field(self.fp, shape=(self.R, kk))
         self.log_ij = ti.field(ti.types.vector(2, ti.i32), shape=(self.R, kk))
-        self.log_v = ti.field(ti.types.vector(6, self.fp), shape=(self.R, kk))
         self.log_n = ti.field(ti.i32, shape=self.R)
         self.done = ti.field(ti.i32, shape=self.R)
-        self.t_begin = ti.field(self.fp, shape=self.R)  # t_now when _advance last started
+        self.jammed = ti.field(ti.i32, shape=self.R)  # 1: the replica's random placement jammed
         # the mean velocity each replica should keep (host copy of st.v_drift: only the host sets it)
         self._v_drift = np.zeros((self.R, 3))
         self._N, self._L, self._M = N, float(box.box_length), M
@@ -223,6 +242,15 @@ class EDMD:
         self._serial = cpu and (threads == 1 or self.R == 1)  # the loops over replicas
         self._serial_out = cpu and (threads == 1 or self.R * N < SERIAL_OUTPUT_SIZE)  # over particles
         self._pad = 512 if cpu and not self._serial else 1
+        # Work per launch where the backend caps the loop iterations of an invocation
+        # (lavapipe: 65535 in all, then every loop exits silently; BackendInfo.loop_limit):
+        # a prediction runs < ~400 iterations (27 cells of <= 8 spheres, heap sifts), an
+        # event two predictions, a placement attempt < ~300
+        limit = self.info.loop_limit
+        self._predict_chunk = N if limit is None else max(1, limit // 800)
+        self._heap_chunk = N if limit is None else max(1, limit // (4 * max(1, N.bit_length())))
+        self._place_chunk = N if limit is None else max(1, limit // 1200)
+        self._event_chunk = None if limit is None else max(1, limit // 1600)
         self.stats = RunStats()
         self._initialised = False
         self._huge = False  # huge pages asked for (large states only, once)
@@ -463,12 +491,28 @@ class EDMD:
                     if p >= 0:
                         self._predict(r, p, face if q == 0 else -1)
                 n += 1
+            self.popped[r] = n
             unfinished += 1 - self.done[r]
         return unfinished
 
-    @ti.kernel
     def _rebuild(self):
-        """Counters cleared; cells, predictions and heaps from pos/vel, all particles at t_now."""
+        """Counters cleared; cells, predictions and heaps from pos/vel, all particles at t_now.
+
+        Three kernels (lists; predictions by particle ranges; heaps), so that no invocation
+        runs more loop iterations than the backend allows (``BackendInfo.loop_limit``:
+        lavapipe ends every loop of an invocation after 65535 in all); the CPU does each
+        in one launch, the same operations in the same order as one kernel.
+        """
+        self._rebuild_lists()
+        all_replicas = np.ones(self.R, np.int32)
+        for lo in range(0, self._N, self._predict_chunk):
+            self._predict_range(lo, min(lo + self._predict_chunk, self._N), all_replicas)
+        for hi in range(self._N // 2, 0, -self._heap_chunk):
+            self._heap_build_range(max(hi - self._heap_chunk, 0), hi)
+
+    @ti.kernel
+    def _rebuild_lists(self):
+        """Counters cleared; cell lists from the positions, identity heaps, no predictions."""
         M = ti.static(self._M)
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
             if slot % ti.static(self._pad) != 0:
@@ -493,9 +537,33 @@ class EDMD:
                 self.st.ev_j[r, i] = -1
                 if ti.static(self._tc_model):
                     self.st.t_last[r, i] = -prediction.INF
-            for i in range(self._N):
-                self._predict(r, i, -1)
-            scheduling.heap_build(self.st, r, ti.static(self._N))
+
+    @ti.kernel
+    def _predict_range(self, lo: ti.i32, hi: ti.i32, which: ti.types.ndarray()):
+        """Full predictions of particles lo..hi-1 of the replicas with which[r] = 1."""
+        for slot in range(self.R * ti.static(self._pad)):  # see self._pad
+            if slot % ti.static(self._pad) != 0:
+                continue
+            r = slot // ti.static(self._pad)
+            if which[r] != 0:
+                for i in range(lo, hi):
+                    self._predict(r, i, -1)
+
+    @ti.kernel
+    def _heap_build_range(self, lo: ti.i32, hi: ti.i32):
+        """Floyd's heapify, the sift-downs of nodes hi-1 down to lo (hi = N // 2 first: the
+        nodes are first placed in identity order, keyed by ev_t)."""
+        for slot in range(self.R * ti.static(self._pad)):  # see self._pad
+            if slot % ti.static(self._pad) != 0:
+                continue
+            r = slot // ti.static(self._pad)
+            if hi == ti.static(self._N // 2):
+                for s in range(ti.static(self._N)):
+                    scheduling.place(self.st, r, s, s, self.st.ev_t[r, s])
+            k = hi - 1
+            while k >= lo:
+                scheduling.sift_down(self.st, r, k, ti.static(self._N))
+                k -= 1
 
     @ti.kernel
     def _load(self, pos: ti.types.ndarray(), vel: ti.types.ndarray(), t0: float):
@@ -516,61 +584,70 @@ class EDMD:
             self.st.t_now[r] = t0
 
     @ti.kernel
-    def _start(self, seed_lo: ti.u32, seed_hi: ti.u32, offset: ti.i32, max_attempts: ti.i64,
-               random_placement: ti.i32, temperature: float, remove_drift: ti.i32) -> ti.i32:
-        """The initial state at t = 0, in one kernel (one compile, fewer launches).
-
-        Positions by random sequential addition (if asked; else loaded before),
-        draws keyed by (seed, replica, attempt); then Gaussian velocities keyed
-        by (seed, replica, particle), zero momentum and exactly T0.  Returns
-        the number of replicas whose placement jammed.
-        """
+    def _place(self, seed_lo: ti.u32, seed_hi: ti.u32, offset: ti.i32, max_attempts: ti.i64,
+               i0: ti.i32, i1: ti.i32):
+        """Random sequential addition of particles i0..i1-1 (i0 = 0: empty boxes at t = 0),
+        draws keyed by (seed, replica, attempt); the attempts go on counting across calls
+        (``attempts``), so any split into ranges gives the same positions.  A replica that
+        jams gets ``jammed[r] = 1``."""
         M = ti.static(self._M)
         L = ti.static(self._L)
-        failed = 0
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
             if slot % ti.static(self._pad) != 0:
                 continue
             r = slot // ti.static(self._pad)
-            if random_placement == 0:
-                continue
-            self.st.t_now[r] = 0.0
-            cells.cells_clear(self.st, r)
-            attempt = ti.i64(0)
-            for i in range(self._N):
-                placed = 0
-                while placed == 0 and attempt < max_attempts:
-                    a_lo = ti.cast(attempt & ti.i64(0xFFFFFFFF), ti.u32)
-                    a_hi = ti.cast(attempt >> 32, ti.u32)
-                    rr = ti.u32(r + offset)
-                    x = ti.Vector([0.0, 0.0, 0.0], dt=self.fp)
-                    for q in range(2):  # one call site of the generator: a smaller kernel
-                        ua, ub = rng.uniform4(seed_lo, seed_hi, a_lo, a_hi | ti.u32(q * 0x40000000),
-                                              rr, ti.u32(STREAM_POSITION))
-                        if q == 0:
-                            x[0] = ua * L
-                            x[1] = ub * L
-                        else:
-                            x[2] = ua * L
-                    attempt += 1
-                    cc = cells.cell_of_position(x, ti.static(self._w), M)
-                    ok = 1
-                    for o in range(27):
-                        c, shift, _ks = self._neighbour(cc, _offset(o))
-                        j = self.st.head[r, c]
-                        while j >= 0:
-                            dx = x - self.st.pos[r, j] - shift
-                            if dx.dot(dx) < ti.static(self._sigma2) * (1.0 + 1e-12):
-                                ok = 0
-                            j = self.st.nxt[r, j]
-                    if ok == 1:
-                        self.st.pos[r, i] = x
-                        self.st.img[r, i] = ti.Vector([0, 0, 0])
-                        cells.cell_insert(self.st, r, i, cells.cell_linear(cc, M))
-                        placed = 1
-                if placed == 0:
-                    failed += 1
-                    break
+            if i0 == 0:
+                self.jammed[r] = 0
+                self.attempts[r] = 0
+                self.st.t_now[r] = 0.0
+                cells.cells_clear(self.st, r)
+            attempt = self.attempts[r]
+            if self.jammed[r] == 0:
+                for i in range(i0, i1):
+                    placed = 0
+                    while placed == 0 and attempt < max_attempts:
+                        a_lo = ti.cast(attempt & ti.i64(0xFFFFFFFF), ti.u32)
+                        a_hi = ti.cast(attempt >> 32, ti.u32)
+                        rr = ti.u32(r + offset)
+                        x = ti.Vector([0.0, 0.0, 0.0], dt=self.fp)
+                        for q in range(2):  # one call site of the generator: a smaller kernel
+                            ua, ub = rng.uniform4(seed_lo, seed_hi, a_lo, a_hi | ti.u32(q * 0x40000000),
+                                                  rr, ti.u32(STREAM_POSITION))
+                            if q == 0:
+                                x[0] = ua * L
+                                x[1] = ub * L
+                            else:
+                                x[2] = ua * L
+                        attempt += 1
+                        cc = cells.cell_of_position(x, ti.static(self._w), M)
+                        ok = 1
+                        for o in range(27):
+                            c, shift, _ks = self._neighbour(cc, _offset(o))
+                            j = self.st.head[r, c]
+                            while j >= 0:
+                                dx = x - self.st.pos[r, j] - shift
+                                if dx.dot(dx) < ti.static(self._sigma2) * (1.0 + 1e-12):
+                                    ok = 0
+                                j = self.st.nxt[r, j]
+                        if ok == 1:
+                            self.st.pos[r, i] = x
+                            self.st.img[r, i] = ti.Vector([0, 0, 0])
+                            cells.cell_insert(self.st, r, i, cells.cell_linear(cc, M))
+                            placed = 1
+                    if placed == 0:
+                        # a flag, not a kernel-scope `failed += 1`: SPIR-V lowers that reduction
+                        # so that inside this divergent loop it ends the loop for every thread
+                        # after a few particles (lavapipe: 3 of 500 placed, no error)
+                        self.jammed[r] = 1
+                        break
+            self.attempts[r] = attempt
+
+    @ti.kernel
+    def _start(self, seed_lo: ti.u32, seed_hi: ti.u32, offset: ti.i32, temperature: float,
+               remove_drift: ti.i32) -> ti.i32:
+        """Gaussian velocities keyed by (seed, replica, particle), zero momentum and exactly
+        T0, after the positions (:meth:`_place`, or loaded).  Returns the number of replicas
+        whose placement jammed."""
         for r, i in ti.ndrange(self.R, self._N):
             rr = ti.u32(r + offset)
             g = ti.Vector([0.0, 0.0, 0.0], dt=self.fp)
@@ -583,68 +660,87 @@ class EDMD:
                     g[2] = ga
             self.st.vel[r, i] = g
         for r in range(self.R):  # serial sums per replica: reproducible bits
-            mean = ti.Vector([0.0, 0.0, 0.0], dt=ti.f64)
+            zero = ti.Vector([0.0, 0.0, 0.0], dt=self.fp)
+            mean = zero
             if remove_drift:
-                for i in range(self._N):
-                    mean += ti.cast(self.st.vel[r, i], ti.f64)
-                mean /= self._N
-            v2 = ti.f64(0.0)
-            for i in range(self._N):
-                v = ti.cast(self.st.vel[r, i], ti.f64) - mean
-                v2 += v.dot(v)
+                sv, _sv2 = self._velocity_sums(r, zero)
+                mean = sv / self._N
+            _sv, v2 = self._velocity_sums(r, mean)
             scale = ti.sqrt(3.0 * self._N * temperature / ti.static(self.box.mass) / v2) if v2 > 0 else 0.0
             for i in range(self._N):
-                self.st.vel[r, i] = ti.cast((ti.cast(self.st.vel[r, i], ti.f64) - mean) * scale, self.fp)
+                self.st.vel[r, i] = (self.st.vel[r, i] - mean) * scale
+        failed = 0
+        for r in range(self.R):  # the reduction at the top level of its own loop (see above)
+            failed += self.jammed[r]
         return failed
+
+    @ti.func
+    def _velocity_sums(self, r, mean):
+        """(sum of v - mean, sum of |v - mean|^2) over replica r, serial: reproducible bits.
+
+        In the working precision (an f32 run holds no f64).  f32 sums by blocks of 1024
+        (round-off ~ (1024 + N / 1024) ulp instead of ~ N ulp); f64 in one pass."""
+        B = ti.static(1024 if self.fp == ti.f32 else self._N)
+        sv = ti.Vector([0.0, 0.0, 0.0], dt=self.fp)
+        sv2 = ti.cast(0.0, self.fp)
+        for b in range((self._N + B - 1) // B):
+            pv = ti.Vector([0.0, 0.0, 0.0], dt=self.fp)
+            pv2 = ti.cast(0.0, self.fp)
+            if ti.static(B == self._N):  # one block: the sums themselves (no partial to add)
+                pv = sv
+                pv2 = sv2
+            for i in range(b * B, ti.min(b * B + B, self._N)):
+                v = self.st.vel[r, i] - mean
+                pv += v
+                pv2 += v.dot(v)
+            if ti.static(B == self._N):
+                sv = pv
+                sv2 = pv2
+            else:
+                sv += pv
+                sv2 += pv2
+        return sv, sv2
 
     @ti.kernel
     def _remove_drift(self, t: float, which: ti.types.ndarray()):
         """Replicas with which[r] = 1: every particle moved to t, the mean velocity's
-        drift from ``v_drift`` subtracted (f64, serial sum) and all events re-predicted."""
+        drift from ``v_drift`` subtracted (serial sum) and all events re-predicted."""
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
             if slot % ti.static(self._pad) != 0:
                 continue
             r = slot // ti.static(self._pad)
             if which[r] == 0:
                 continue
-            mean = ti.Vector([0.0, 0.0, 0.0], dt=ti.f64)
-            for i in range(self._N):
-                mean += ti.cast(self.st.vel[r, i], ti.f64)
-            drift = mean / self._N - self.st.v_drift[r]
+            sv, _sv2 = self._velocity_sums(r, ti.Vector([0.0, 0.0, 0.0], dt=self.fp))
+            drift = sv / self._N - self.st.v_drift[r]
             self.st.t_now[r] = t
             for i in range(self._N):
                 self._move_to(r, i, t)
-                self.st.vel[r, i] = ti.cast(ti.cast(self.st.vel[r, i], ti.f64) - drift, self.fp)
-            for i in range(self._N):
-                self._predict(r, i, -1)
+                self.st.vel[r, i] = self.st.vel[r, i] - drift
 
     @ti.kernel
-    def _snapshot(self, t: float, pos: ti.types.ndarray(dtype=ti.f64, ndim=3),
-                  vel: ti.types.ndarray(dtype=ti.f64, ndim=3), counts: ti.types.ndarray(dtype=ti.i64, ndim=2),
-                  virial: ti.types.ndarray(dtype=ti.f64, ndim=1), moments: ti.types.ndarray(dtype=ti.f64, ndim=2)):
-        """Everything a :class:`Sample` holds, written straight into NumPy arrays: one
-        launch per sample instead of one per field (each ``to_numpy`` is a launch).
-        moments[r] = (sum of v, sum of |v|^2) in f64, serial per replica (same bits every run)."""
+    def _snapshot(self, t: float, pos: ti.types.ndarray(ndim=3), vel: ti.types.ndarray(ndim=3),
+                  counts: ti.types.ndarray(dtype=ti.i64, ndim=2), virial: ti.types.ndarray(ndim=1),
+                  moments: ti.types.ndarray(ndim=2)):
+        """Everything a :class:`Sample` holds, written straight into NumPy arrays (of the
+        working precision: an f32 run holds no f64) -- one launch per sample instead of one
+        per field (each ``to_numpy`` is a launch).  moments[r] = (sum of v, sum of |v|^2),
+        serial per replica (same bits every run)."""
         L = ti.static(self._L)
         ti.loop_config(serialize=ti.static(self._serial_out))
         for r, i in ti.ndrange(self.R, self._N):
             x = self._position_at(r, i, t) + ti.cast(self.st.img[r, i], self.fp) * L
             v = self.st.vel[r, i]
             for d in ti.static(range(3)):
-                pos[r, i, d] = ti.cast(x[d], ti.f64)
-                vel[r, i, d] = ti.cast(v[d], ti.f64)
+                pos[r, i, d] = x[d]
+                vel[r, i, d] = v[d]
         ti.loop_config(serialize=ti.static(self._serial_out))
         for r in range(self.R):
             counts[r, 0] = self.st.n_coll[r]
             counts[r, 1] = self.st.n_cross[r]
             counts[r, 2] = self.st.n_stale[r]
-            virial[r] = ti.cast(self.st.virial[r], ti.f64)
-            sv = ti.Vector([0.0, 0.0, 0.0], dt=ti.f64)
-            sv2 = ti.f64(0.0)
-            for i in range(self._N):
-                v = ti.cast(self.st.vel[r, i], ti.f64)
-                sv += v
-                sv2 += v.dot(v)
+            virial[r] = self.st.virial[r]
+            sv, sv2 = self._velocity_sums(r, ti.Vector([0.0, 0.0, 0.0], dt=self.fp))
             for d in ti.static(range(3)):
                 moments[r, d] = sv[d]
             moments[r, 3] = sv2
@@ -664,11 +760,17 @@ class EDMD:
         lo, hi = rng.split_seed(seed)
         if placement == "lattice":
             pos = np.stack([fcc_positions(self.box, seed, replica_offset + r) for r in range(self.R)])
+            pos = pos.astype(self._np_fp)
             self._load(pos, np.zeros_like(pos), 0.0)
         elif placement != "random":
             raise ValueError(f"initial.placement: unknown {placement!r}; use random or lattice")
-        failed = self._start(lo, hi, int(replica_offset), int(max_attempts_per_particle) * self._N,
-                             int(placement == "random"), float(temperature), int(self._N > 1))
+        if placement == "random":
+            for i0 in range(0, self._N, self._place_chunk):
+                self._place(lo, hi, int(replica_offset), int(max_attempts_per_particle) * self._N, i0,
+                            min(i0 + self._place_chunk, self._N))
+        else:
+            self.jammed.fill(0)
+        failed = self._start(lo, hi, int(replica_offset), float(temperature), int(self._N > 1))
         if failed:
             raise PlacementError(
                 f"random placement jammed at volume fraction {self.box.volume_fraction:.3f}; "
@@ -683,7 +785,7 @@ class EDMD:
         """(R, 3) mean velocity each replica should keep: on the device for the drift
         removal, on the host for the drift check (a device read is a kernel launch)."""
         self._v_drift = v_drift
-        self.st.v_drift.from_numpy(v_drift)
+        self.st.v_drift.from_numpy(v_drift.astype(self._np_fp))
 
     def _huge_pages(self) -> None:
         """Large states: map the field memory with huge pages (speed only; see backend)."""
@@ -695,7 +797,7 @@ class EDMD:
         """Start all replicas from (R, N, 3) positions (any images) and velocities at time t."""
         position = np.ascontiguousarray(np.broadcast_to(position, (self.R, self._N, 3)), dtype=np.float64)
         velocity = np.ascontiguousarray(np.broadcast_to(velocity, (self.R, self._N, 3)), dtype=np.float64)
-        self._load(position, velocity, float(t))
+        self._load(position.astype(self._np_fp, copy=False), velocity.astype(self._np_fp, copy=False), float(t))
         self._set_v_drift(velocity.mean(axis=1))  # the momentum the caller set
         self._rebuild()
         self._initialised = True
@@ -712,6 +814,8 @@ class EDMD:
         if not self._initialised:
             raise RuntimeError("call initialize() or set_state() before advance()")
         chunk = int(chunk_events or max(100_000, 200 * self._N))
+        if self._event_chunk is not None:  # a backend that caps the loop iterations of a launch
+            chunk = min(chunk, self._event_chunk)
         t_start = time.perf_counter()
         rate_bound = self.max_event_rate is not None  # event counts read only when bounded
         events = self._events() if rate_bound else None
@@ -727,6 +831,18 @@ class EDMD:
                 after = self.st.t_now.to_numpy()
                 now = self._events() if rate_bound else None
                 busy = done == 0
+                # a replica not done has popped the whole chunk; fewer (none, above all) is a
+                # kernel that the backend ran wrongly, never physics (a silent loop cut-off)
+                popped = self.popped.to_numpy()
+                short = busy & (popped < chunk)
+                if short.any():
+                    k = int(np.argmax(short))
+                    what = ("processed no events at all" if popped[k] == 0 else
+                            f"stopped after {int(popped[k])} of {chunk} events")
+                    raise EventLoopFailure(
+                        f"backend.arch: the event loop on {self.info.arch} {what} (replica {k}, t = "
+                        f"{after[k]:.6g}, t_stop = {t_stop:.6g}): this backend runs the engine's kernels "
+                        "wrongly, not a physical stop; use arch: cpu")
                 if rate_bound:
                     dt = after - before
                     rate = np.where(dt > 0, (now - events) / (self._N * np.where(dt > 0, dt, 1.0)), np.inf)
@@ -738,7 +854,7 @@ class EDMD:
                             f"engine.max_events_per_particle_per_time = {self.max_event_rate:g} "
                             f"(inelastic collapse); {COLLAPSE_REMEDY}")
                 stalled = busy & (after <= before)
-                if stalled.any():
+                if stalled.any():  # a whole chunk of events at one instant
                     raise CollapseError(
                         f"simulated time stalled at t = {after[stalled][0]:.6g} while events ran "
                         f"(inelastic collapse); {COLLAPSE_REMEDY}")
@@ -756,12 +872,15 @@ class EDMD:
 
     def _snapshot_and_moments(self, t: float):
         """(Sample at t, (R, 4) velocity moments: sum of v, sum of |v|^2) in one launch."""
-        pos = np.empty((self.R, self._N, 3))
-        vel = np.empty((self.R, self._N, 3))
+        f = self._np_fp
+        pos = np.empty((self.R, self._N, 3), f)
+        vel = np.empty((self.R, self._N, 3), f)
         counts = np.empty((self.R, 3), np.int64)
-        virial = np.empty(self.R)
-        moments = np.empty((self.R, 4))
+        virial = np.empty(self.R, f)
+        moments = np.empty((self.R, 4), f)
         self._snapshot(float(t), pos, vel, counts, virial, moments)
+        if f is not np.float64:
+            pos, vel, virial, moments = (a.astype(np.float64) for a in (pos, vel, virial, moments))
         return Sample(time=float(t), position=pos, velocity=vel, n_collisions=counts[:, 0].copy(),
                       n_crossings=counts[:, 1].copy(), n_stale=counts[:, 2].copy(),
                       virial=virial if self.track_virial else None), moments
@@ -804,6 +923,8 @@ class EDMD:
         if not which.any():
             return False
         self._remove_drift(float(t), which)
+        for lo in range(0, self._N, self._predict_chunk):  # then all events re-predicted
+            self._predict_range(lo, min(lo + self._predict_chunk, self._N), which)
         self.stats.drift_removals += int(which.sum())
         return True
 

@@ -110,11 +110,40 @@ def restitution_law(law: str, **kw):
 
 
 @ti.func
+def fifth_root(v):
+    """v^(1/5) for v >= 0 in v's precision, without a transcendental of that precision.
+
+    SPIR-V backends have no 64-bit pow (GLSL.std.450), so: exact power-of-two scalings
+    bring v into [2^-50, 2^50] (2^50 = (2^10)^5), a single-precision pow gives ~1e-7,
+    and two Newton steps on x^5 = v (quadratic convergence: 1e-14, then round-off)
+    give the working precision's accuracy (CPU f64: within 1 ulp of ``pow``).
+    """
+    x = v * 0.0
+    if v > 0.0:
+        w = v
+        s = v * 0.0 + 1.0
+        for _ in range(22):  # bounded (22 x 50 binades span f64), so an inf cannot hang the loop
+            if w < 8.881784197001252e-16:  # 2^-50
+                w = w * 1125899906842624.0  # 2^50
+                s = s * 0.0009765625  # 2^-10
+            elif w > 1125899906842624.0:
+                w = w * 8.881784197001252e-16
+                s = s * 1024.0
+        x = ti.pow(ti.cast(w, ti.f32), ti.f32(0.2))  # widened to v's precision by the assignment
+        for _ in ti.static(range(2)):
+            x2 = x * x
+            x4 = x2 * x2
+            x = x - (x4 * x - w) / (5.0 * x4)
+        x = x * s
+    return x
+
+
+@ti.func
 def restitution(kind: ti.template(), p: ti.template(), v_n):
     """eps for normal impact speed v_n >= 0; ``p`` holds ``law.params()``."""
     eps = p[0]
     if ti.static(kind == VISCOELASTIC):
-        x = ti.min(ti.pow(v_n, 0.2), p[2])
+        x = ti.min(fifth_root(v_n), p[2])
         eps = ti.min(ti.max(1.0 - p[0] * x + p[1] * x * x, 0.0), 1.0)
     return eps
 

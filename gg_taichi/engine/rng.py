@@ -37,27 +37,43 @@ def philox4x32(c0, c1, c2, c3, k0, k1):
     return c0, c1, c2, c3
 
 
+def _working_f64() -> bool:
+    """Compile-time: does this process compute in f64 (the backend's default float)?"""
+    return ti.lang.impl.get_runtime().default_fp == ti.f64
+
+
 @ti.func
 def u01_pair(a, b):
-    """53-bit uniform in the open interval (0, 1) from two words."""
-    hi = ti.cast(a >> ti.u32(5), ti.f64)
-    lo = ti.cast(b >> ti.u32(6), ti.f64)
-    return (hi * 67108864.0 + lo + 0.5) * (1.0 / 9007199254740992.0)
+    """Uniform in the open interval (0, 1) from two words, in the working precision:
+    53 bits in f64 (integer arithmetic and one scaling, no transcendental), the top 24
+    bits of ``a`` in f32 (an f32 run holds no 64-bit float)."""
+    if ti.static(_working_f64()):
+        hi = ti.cast(a >> ti.u32(5), ti.f64)
+        lo = ti.cast(b >> ti.u32(6), ti.f64)
+        return (hi * 67108864.0 + lo + 0.5) * (1.0 / 9007199254740992.0)
+    else:
+        return _u01_f32(a)
 
 
 @ti.func
 def uniform4(seed_lo, seed_hi, c0, c1, c2, c3):
-    """Two f64 uniforms in (0, 1) for the counter (c0..c3) under the seed key."""
+    """Two uniforms in (0, 1), working precision, for the counter (c0..c3) under the seed key."""
     w0, w1, w2, w3 = philox4x32(c0, c1, c2, c3, seed_lo, seed_hi)
     return u01_pair(w0, w1), u01_pair(w2, w3)
 
 
 @ti.func
 def normal2(seed_lo, seed_hi, c0, c1, c2, c3):
-    """Two independent standard normals (Box-Muller) for one counter."""
-    u1, u2 = uniform4(seed_lo, seed_hi, c0, c1, c2, c3)
-    rad = ti.sqrt(-2.0 * ti.log(u1))
-    ang = 6.283185307179586 * u2
+    """Two independent standard normals (Box-Muller) for one counter.
+
+    In single precision on 24-bit uniforms, whatever the working precision: SPIR-V
+    backends (Vulkan, Metal) have no 64-bit log, cos or sin (GLSL.std.450), Metal no
+    f64 at all.  Good to ~1e-7 relative; the uniforms' grain truncates the tails at
+    5.9 sigma.  The engine's initial velocities are rescaled to exactly T0 after.
+    """
+    w0, w1, _w2, _w3 = philox4x32(c0, c1, c2, c3, seed_lo, seed_hi)
+    rad = ti.sqrt(ti.f32(-2.0) * ti.log(_u01_f32(w0)))
+    ang = ti.f32(6.2831853) * _u01_f32(w1)
     return rad * ti.cos(ang), rad * ti.sin(ang)
 
 
@@ -90,20 +106,20 @@ def philox4x32_numpy(counter, key) -> np.ndarray:
 
 @ti.func
 def normal4(seed_lo, seed_hi, c0, c1, c2, c3):
-    """Four standard normals (Box-Muller in f32 on 32-bit uniforms) for one counter.
+    """Four standard normals (Box-Muller in f32 on 24-bit uniforms) for one counter.
 
     The cheap draw for Monte Carlo of the SBM model: single-precision transcendentals
     run about twice as fast, the normals are good to ~1e-7 relative, and the uniforms'
-    grain truncates the tails at ~6 sigma -- far beyond what moments feel.  The
-    engine's initial state uses the 53-bit :func:`normal2`.
+    grain truncates the tails at ~6 sigma -- far beyond what moments feel.  Returned
+    in the working precision (the radius is taken in it: f64 on an f64 run, where
+    sqrt is exact-rounded on every backend; no 64-bit transcendental).
     """
     w0, w1, w2, w3 = philox4x32(c0, c1, c2, c3, seed_lo, seed_hi)
     r0 = ti.sqrt(-2.0 * ti.log(_u01_f32(w0)))
     r1 = ti.sqrt(-2.0 * ti.log(_u01_f32(w2)))
     a0 = ti.f32(6.2831853) * _u01_f32(w1)
     a1 = ti.f32(6.2831853) * _u01_f32(w3)
-    return (ti.cast(r0 * ti.cos(a0), ti.f64), ti.cast(r0 * ti.sin(a0), ti.f64),
-            ti.cast(r1 * ti.cos(a1), ti.f64), ti.cast(r1 * ti.sin(a1), ti.f64))
+    return r0 * ti.cos(a0), r0 * ti.sin(a0), r1 * ti.cos(a1), r1 * ti.sin(a1)
 
 
 @ti.func

@@ -16,7 +16,7 @@ def _before(ta, a, tb, b):
 
 
 @ti.func
-def _place(st: ti.template(), r, k, i, t):
+def place(st: ti.template(), r, k, i, t):
     st.heap[r, k] = i
     st.heap_t[r, k] = t
     st.hpos[r, i] = k
@@ -31,11 +31,11 @@ def sift_up(st: ti.template(), r, k):
         tp = st.heap_t[r, parent]
         p = st.heap[r, parent]
         if _before(t, i, tp, p):
-            _place(st, r, k, p, tp)
+            place(st, r, k, p, tp)
             k = parent
         else:
             break
-    _place(st, r, k, i, t)
+    place(st, r, k, i, t)
 
 
 @ti.func
@@ -56,11 +56,11 @@ def sift_down(st: ti.template(), r, k, n):
                 tc = t2
                 jc = j2
         if _before(tc, jc, t, i):
-            _place(st, r, k, jc, tc)
+            place(st, r, k, jc, tc)
             k = c
         else:
             break
-    _place(st, r, k, i, t)
+    place(st, r, k, i, t)
 
 
 @ti.func
@@ -79,7 +79,7 @@ def heap_update(st: ti.template(), r, i, n):
 def heap_build(st: ti.template(), r, n):
     """Floyd's O(n) heapify of particles 0..n-1."""
     for s in range(n):
-        _place(st, r, s, s, st.ev_t[r, s])
+        place(st, r, s, s, st.ev_t[r, s])
     k = n // 2 - 1
     while k >= 0:
         sift_down(st, r, k, n)

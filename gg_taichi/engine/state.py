@@ -33,8 +33,8 @@ t_now      (R,)              fp       time of the last processed event of the re
 n_coll     (R,)              i64      collisions processed
 n_cross    (R,)              i64      cell crossings processed
 n_stale    (R,)              i64      stale predictions popped and renewed
-v_drift    (R,) vec3         f64      mean velocity the replica started with (momentum / N m)
-virial     (R,)              f64      sum over collisions of r_ij . dp_ij (pressure)
+v_drift    (R,) vec3         fp       mean velocity the replica started with (momentum / N m)
+virial     (R,)              fp       sum over collisions of r_ij . dp_ij (pressure)
 law_p      (6,)              fp       restitution parameters: law's 4, then v_star, tc
 =========  ================  =======  ===================================================
 
@@ -52,45 +52,59 @@ class State:
     """Allocates the fields listed in the module docstring."""
 
     def __init__(self, replicas: int, n: int, cells_per_side: int, fp, tiny: bool, tc_model: bool = False,
-                 gather: bool = False):
+                 gather: bool = False, records: bool = True):
         R, N, M = replicas, n, cells_per_side
         self.R, self.N, self.M = R, N, M
+        self.records = bool(records)  # array-of-structures records (CPU) or separate arrays
         ivec = ti.types.vector(3, ti.i32)
+        # Fields of 8-byte elements first, 4-byte ones last: Taichi's SPIR-V backend lays
+        # the fields of a tree end to end without aligning them, and addresses a 64-bit
+        # value at (byte offset >> 3), so an f64 or i64 field behind an odd number of
+        # 4-byte words is read and written 4 bytes off, over its neighbour (issue 14).
+        self.n_coll = ti.field(ti.i64, shape=R)
+        self.n_cross = ti.field(ti.i64, shape=R)
+        self.n_stale = ti.field(ti.i64, shape=R)
+        self.t_now = ti.field(fp, shape=R)
+        self.v_drift = ti.field(ti.types.vector(3, fp), shape=R)  # an f32 run holds no f64
+        self.virial = ti.field(fp, shape=R)
+        self.law_p = ti.field(fp, shape=6)
+        self.heap_t = ti.field(fp, shape=(R, N))
+        self.t_last = ti.field(fp, shape=(R, N) if tc_model else (1, 1))
         # Array-of-structures records, one per access pattern (issue 8): a pair test
         # reads pos, vel, tp and nxt of the partner -- one 64-byte record, one cache
         # line, instead of four lines of four arrays; the event record (32 bytes)
-        # is read once per event; img and prv only at crossings.
+        # is read once per event; img and prv only at crossings.  CPU only: on SPIR-V
+        # backends a record's 64-bit members are misaddressed (a write of ev_t lands on
+        # the ``count`` beside it; Taichi 1.7.4, issue 14), and GPU threads want
+        # separate arrays anyway; there every field is its own array, 8-byte ones first.
         self.pos = ti.Vector.field(3, fp)
         self.vel = ti.Vector.field(3, fp)
         self.tp = ti.field(fp)
         self.nxt = ti.field(ti.i32)
         self.cell = ti.field(ti.i32)
-        ti.root.dense(ti.ij, (R, N)).place(self.pos, self.vel, self.tp, self.nxt, self.cell)
         self.ev_t = ti.field(fp)
         self.col_t = ti.field(fp)
         self.ev_x = ti.field(ti.i32)
         self.ev_j = ti.field(ti.i32)
         self.ev_cnt = ti.field(ti.i32)
         self.count = ti.field(ti.i32)
-        ti.root.dense(ti.ij, (R, N)).place(self.ev_t, self.col_t, self.ev_x, self.ev_j, self.ev_cnt, self.count)
         self.img = ti.Vector.field(3, ti.i32)
         self.prv = ti.field(ti.i32)
-        ti.root.dense(ti.ij, (R, N)).place(self.img, self.prv)
+        if records:
+            ti.root.dense(ti.ij, (R, N)).place(self.pos, self.vel, self.tp, self.nxt, self.cell)
+            ti.root.dense(ti.ij, (R, N)).place(self.ev_t, self.col_t, self.ev_x, self.ev_j, self.ev_cnt,
+                                                self.count)
+            ti.root.dense(ti.ij, (R, N)).place(self.img, self.prv)
+        else:
+            for f in (self.pos, self.vel, self.tp, self.ev_t, self.col_t, self.nxt, self.cell, self.ev_x,
+                      self.ev_j, self.ev_cnt, self.count, self.img, self.prv):
+                ti.root.dense(ti.ij, (R, N)).place(f)
         self.head = ti.field(ti.i32, shape=(R, M * M * M))
         self.ev_k = ti.field(ivec, shape=(R, N) if tiny else (1, 1))
-        self.t_last = ti.field(fp, shape=(R, N) if tc_model else (1, 1))
         self.scan_first = ti.field(ti.i32, shape=(R, 27) if gather else (1, 1))
         self.scan_image = ti.field(ti.i32, shape=(R, 27) if gather else (1, 1))
         self.heap = ti.field(ti.i32, shape=(R, N))
-        self.heap_t = ti.field(fp, shape=(R, N))
         self.hpos = ti.field(ti.i32, shape=(R, N))
-        self.t_now = ti.field(fp, shape=R)
-        self.n_coll = ti.field(ti.i64, shape=R)
-        self.n_cross = ti.field(ti.i64, shape=R)
-        self.n_stale = ti.field(ti.i64, shape=R)
-        self.v_drift = ti.field(ti.types.vector(3, ti.f64), shape=R)
-        self.virial = ti.field(ti.f64 if fp == ti.f64 else ti.f32, shape=R)
-        self.law_p = ti.field(fp, shape=6)
         fpb = 8 if fp == ti.f64 else 4
         # records: hot 7 fp + 2 i32, event 2 fp + 4 i32, cold 4 i32; heap, heap_t,
         # hpos; then the per-cell list heads

@@ -1,0 +1,164 @@
+"""The engine and the SBM on one backend, in a process of their own: every check of
+``tests/test_backends.py`` in one run (Taichi serves one backend per process, and a
+SPIR-V compile costs seconds, so the checks are batched into a few subprocesses).
+
+    python tests/backend_checks.py ARCH PRECISION OUT.json
+
+writes one JSON object of raw results (event logs, fitted times, invariants); the tests
+judge them, against the O(N^2) reference and against the CPU's results.  Small scenes:
+lavapipe runs compute shaders on the CPU cores.
+"""
+
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "engine"))
+
+#: the fixed start of the cross-backend comparison: 64 spheres at the paper's density
+SAME_STATE_N, SAME_STATE_L, SAME_STATE_EVENTS = 64, 16.0, 200
+
+
+def same_state():
+    """(R = 2, N, 3) positions (fcc sites) and velocities, from NumPy alone: identical
+    input on every backend."""
+    from gg_taichi.engine.edmd import Box, fcc_positions
+
+    box = Box(SAME_STATE_N, SAME_STATE_L)
+    g = np.random.default_rng(2026)
+    pos = np.stack([fcc_positions(box, 5, r) for r in range(2)])
+    vel = g.standard_normal(pos.shape)
+    vel -= vel.mean(axis=1, keepdims=True)
+    return pos, vel
+
+
+def _log(eng, r=0):
+    log = eng.event_log()[r]
+    pairs = [sorted((int(a), int(b))) for a, b in zip(log["i"], log["j"])]
+    return pairs, [float(t) for t in log["t"]]
+
+
+def reference_windows(law_name, law, windows, size, fp):
+    """Windows of ``size`` collisions from states along a run: the engine's log and the
+    O(N^2) reference's (in f64, from the same state rounded to the working precision)."""
+    from gg_taichi.engine import EDMD, Box
+    from reference_edmd import next_collisions
+
+    box = Box(64, 16.0)
+    eng = EDMD(box, law, replicas=1, record_events=size)
+    eng.initialize(1.0, "random", seed=11)
+    out = []
+    t = 0.0
+    for _ in range(windows):
+        s = eng.snapshot(t)
+        pos, vel = s.position[0].astype(fp), s.velocity[0].astype(fp)
+        ref = next_collisions(pos.astype(float), vel.astype(float), box.box_length, box.radius, law, t, size)
+        eng.set_state(pos[None], vel[None], t)
+        eng.advance(ref[-1][0] * (1 + 1e-6))
+        pairs, times = _log(eng)
+        out.append(dict(engine_pairs=pairs, engine_t=times, ref_pairs=[[i, j] for _, i, j, _, _ in ref],
+                        ref_t=[float(r[0]) for r in ref]))
+        t = times[-1] if times else ref[-1][0]
+        eng.advance(t)
+    return out
+
+
+def main(arch, precision, out_path):
+    from gg_taichi import backend
+
+    t_start = time.perf_counter()
+    info = backend.init(arch, precision)
+    from gg_taichi import runner
+    from gg_taichi.engine import EDMD, Box, ConstantRestitution, ViscoelasticRestitution
+    from gg_taichi.sbm import SBM, SbmLaw, step_constants, step_schedule
+    from gg_taichi.theory import kinetic_parameters
+
+    fp = np.float64 if precision == "f64" else np.float32
+    res = dict(arch=info.arch, precision=info.precision, loop_limit=info.loop_limit)
+
+    res.setdefault('section_s', []).append(time.perf_counter() - t_start)
+    # 1. the O(N^2) reference, eps = 1, 0.8 and the viscoelastic law
+    laws = {"elastic": ConstantRestitution(1.0), "eps0.8": ConstantRestitution(0.8),
+            "viscoelastic": ViscoelasticRestitution(0.2, 0.024)}
+    size = 100 if precision == "f64" else 20  # f32: round-off grows x~5 per collision
+    res["windows"] = {k: reference_windows(k, law, 3, size, fp) for k, law in laws.items()}
+
+    res.setdefault('section_s', []).append(time.perf_counter() - t_start)
+    # 2. events from one given state (compared across backends by the tests)
+    pos, vel = same_state()
+    eng2 = EDMD(Box(SAME_STATE_N, SAME_STATE_L), ConstantRestitution(0.8), replicas=2,
+                record_events=SAME_STATE_EVENTS)
+    eng2.set_state(pos, vel, 0.0)
+    res["design"] = dict(gather=bool(eng2._gather), pad=int(eng2._pad), serial=bool(eng2._serial),
+                         records=bool(eng2.st.records))
+    res["same_state"] = []
+    t_end = 4.0
+    eng2.advance(t_end)
+    for r in range(2):
+        pairs, times = _log(eng2, r)
+        res["same_state"].append(dict(pairs=pairs, t=times))
+
+    res.setdefault('section_s', []).append(time.perf_counter() - t_start)
+    # 3. invariants at eps = 1: no overlap, momentum, energy
+    box = Box(256, 25.6)
+    eng = EDMD(box, ConstantRestitution(1.0), replicas=2)
+    eng.initialize(1.0, "random", seed=4)
+    gaps, moms, energies = [], [], []
+    for s in eng.sample([0.0, 2.0, 5.0, 10.0]):
+        g, p = runner.invariants(s.position, s.velocity, box.box_length, box.radius)
+        gaps.append(g.tolist())
+        moms.append(p.tolist())
+        energies.append((0.5 * (s.velocity**2).sum(-1).sum(-1)).tolist())
+    res["invariants"] = dict(min_gap=gaps, momentum=moms, energy=energies,
+                             collisions=s.n_collisions.tolist())
+
+    res.setdefault('section_s', []).append(time.perf_counter() - t_start)
+    # 4. Haff's law: N = 1000, 8 replicas, eps = 0.8 at phi ~ 0.065
+    n, eps = 1000, 0.8
+    L = (n * 4.0 / 3.0 * math.pi / 0.065) ** (1 / 3)
+    kp = kinetic_parameters(n, L, 1.0, 1.0, 1.0, eps)
+    eng = EDMD(Box(n, L), ConstantRestitution(eps), replicas=8)
+    eng.initialize(1.0, "random", seed=7)
+    times = np.linspace(0.0, 0.5 * kp.tau0, 9)
+    temps = np.array([(s.velocity**2).sum(-1).mean(-1) / 3.0 for s in eng.sample(times)])  # (time, R)
+    # T^(-1/2) = 1 + t / tau0 (Eq. 1): the slope per replica
+    slopes = [np.polyfit(times, temps[:, r] ** -0.5, 1)[0] for r in range(8)]
+    res["haff"] = dict(tau0_replicas=[1.0 / s for s in slopes], tau0_theory=kp.tau0,
+                       tau0_maxwell=kp.tau0_maxwell)
+
+    res.setdefault('section_s', []).append(time.perf_counter() - t_start)
+    # 5. determinism: the same spec, seed and backend give the same bits
+    runs = []
+    for _ in range(2):
+        eng = EDMD(Box(64, 16.0), ViscoelasticRestitution(0.2, 0.024), replicas=2)
+        eng.initialize(1.0, "random", seed=3)
+        eng.advance(5.0)
+        s = eng.snapshot(5.0)
+        runs.append(np.concatenate([s.position.ravel(), s.velocity.ravel()]))
+    res["deterministic"] = bool(np.array_equal(runs[0], runs[1]))
+
+    res.setdefault('section_s', []).append(time.perf_counter() - t_start)
+    # 6. the SBM's exact MSD (ultraslow law), 10^4 walkers x 2 replicas
+    law = SbmLaw(D0=2.0, tau0=25.0, tau_v0=2.0, alpha=0.0)
+    m = SBM(2, 10_000, "exact")
+    m.start(law, 1)
+    t_prev, msd = 0.0, []
+    t_sbm = [0.5, 5.0, 20.0, 100.0]
+    for t in t_sbm:
+        e = step_schedule(t_prev, t, 0.05)
+        m.run(step_constants(law, e[:-1], e[1:], "exact"))
+        r2 = (m.positions() ** 2).sum(-1).ravel()
+        msd.append([float(r2.mean()), float(r2.std() / np.sqrt(r2.size))])
+        t_prev = t
+    res["sbm"] = dict(t=t_sbm, msd=msd)
+    res["wall_s"] = time.perf_counter() - t_start
+    with open(out_path, "w") as f:
+        json.dump(res, f, default=lambda x: x.item() if hasattr(x, "item") else float(x))
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:4])
