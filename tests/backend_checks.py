@@ -19,8 +19,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "engine"))
 
-#: the fixed start of the cross-backend comparison: 64 spheres at the paper's density
-SAME_STATE_N, SAME_STATE_L, SAME_STATE_EVENTS = 64, 16.0, 200
+#: every small scene: 64 spheres at the paper's density (L = 16), 2 replicas, the first 100
+#: collisions recorded -- one compiled configuration per collision law (a compile costs ~16 s
+#: on a CPU, seconds on lavapipe; the offline cache serves the second instance)
+SAME_STATE_N, SAME_STATE_L, RECORD, REPLICAS = 64, 16.0, 100, 2
 
 
 def same_state():
@@ -48,8 +50,8 @@ def reference_windows(law_name, law, windows, size, fp):
     from gg_taichi.engine import EDMD, Box
     from reference_edmd import next_collisions
 
-    box = Box(64, 16.0)
-    eng = EDMD(box, law, replicas=1, record_events=size)
+    box = Box(SAME_STATE_N, SAME_STATE_L)
+    eng = EDMD(box, law, replicas=REPLICAS, record_events=RECORD)
     eng.initialize(1.0, "random", seed=11)
     out = []
     t = 0.0
@@ -57,7 +59,7 @@ def reference_windows(law_name, law, windows, size, fp):
         s = eng.snapshot(t)
         pos, vel = s.position[0].astype(fp), s.velocity[0].astype(fp)
         ref = next_collisions(pos.astype(float), vel.astype(float), box.box_length, box.radius, law, t, size)
-        eng.set_state(pos[None], vel[None], t)
+        eng.set_state(pos[None], vel[None], t)  # both replicas from it; replica 0 compared
         eng.advance(ref[-1][0] * (1 + 1e-6))
         pairs, times = _log(eng)
         out.append(dict(engine_pairs=pairs, engine_t=times, ref_pairs=[[i, j] for _, i, j, _, _ in ref],
@@ -84,19 +86,22 @@ def main(arch, precision, out_path):
     # 1. the O(N^2) reference, eps = 1, 0.8 and the viscoelastic law
     laws = {"elastic": ConstantRestitution(1.0), "eps0.8": ConstantRestitution(0.8),
             "viscoelastic": ViscoelasticRestitution(0.2, 0.024)}
-    size = 100 if precision == "f64" else 20  # f32: round-off grows x~5 per collision
+    # the dynamics is chaotic: from the same state two correct codes drift apart by round-off
+    # amplified per collision; 50 collisions keep f64 within 1e-9 on these windows (100 reach
+    # 5e-6 on the third window, on the CPU as on Vulkan), 20 keep f32 within 2e-4
+    size = 50 if precision == "f64" else 20
     res["windows"] = {k: reference_windows(k, law, 3, size, fp) for k, law in laws.items()}
 
     res.setdefault('section_s', []).append(time.perf_counter() - t_start)
     # 2. events from one given state (compared across backends by the tests)
     pos, vel = same_state()
-    eng2 = EDMD(Box(SAME_STATE_N, SAME_STATE_L), ConstantRestitution(0.8), replicas=2,
-                record_events=SAME_STATE_EVENTS)
+    eng2 = EDMD(Box(SAME_STATE_N, SAME_STATE_L), ConstantRestitution(0.8), replicas=REPLICAS,
+                record_events=RECORD)
     eng2.set_state(pos, vel, 0.0)
     res["design"] = dict(gather=bool(eng2._gather), pad=int(eng2._pad), serial=bool(eng2._serial),
                          records=bool(eng2.st.records))
     res["same_state"] = []
-    t_end = 4.0
+    t_end = 15.0
     eng2.advance(t_end)
     for r in range(2):
         pairs, times = _log(eng2, r)
@@ -104,11 +109,11 @@ def main(arch, precision, out_path):
 
     res.setdefault('section_s', []).append(time.perf_counter() - t_start)
     # 3. invariants at eps = 1: no overlap, momentum, energy
-    box = Box(256, 25.6)
-    eng = EDMD(box, ConstantRestitution(1.0), replicas=2)
+    box = Box(SAME_STATE_N, SAME_STATE_L)
+    eng = EDMD(box, ConstantRestitution(1.0), replicas=REPLICAS, record_events=RECORD)
     eng.initialize(1.0, "random", seed=4)
     gaps, moms, energies = [], [], []
-    for s in eng.sample([0.0, 2.0, 5.0, 10.0]):
+    for s in eng.sample([0.0, 5.0, 20.0, 40.0]):
         g, p = runner.invariants(s.position, s.velocity, box.box_length, box.radius)
         gaps.append(g.tolist())
         moms.append(p.tolist())
@@ -134,7 +139,8 @@ def main(arch, precision, out_path):
     # 5. determinism: the same spec, seed and backend give the same bits
     runs = []
     for _ in range(2):
-        eng = EDMD(Box(64, 16.0), ViscoelasticRestitution(0.2, 0.024), replicas=2)
+        eng = EDMD(Box(SAME_STATE_N, SAME_STATE_L), ViscoelasticRestitution(0.2, 0.024), replicas=REPLICAS,
+                   record_events=RECORD)
         eng.initialize(1.0, "random", seed=3)
         eng.advance(5.0)
         s = eng.snapshot(5.0)

@@ -67,3 +67,60 @@ print("RESULT", eng.st.pos.dtype, int(s.n_collisions.min()), float(r.min()))
     assert line[1] == "f32"
     assert int(line[2]) > 500
     assert float(line[3]) > 2.0 * (1 - 1e-5)  # f32 round-off at contact
+
+
+def test_auto_falls_back_past_a_gpu_that_cannot_run_the_engine():
+    """A GPU backend that starts but fails the caller's probe (its first compile) is left
+    with one stderr line naming it and why; the CPU runs.  An explicit arch: BackendError."""
+    code = ("from gg_taichi import backend\n"
+            "def probe():\n    raise RuntimeError('no kernel for you')\n"
+            "print('ARCH', backend.init('auto', 'f32', probe=probe).arch)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "ARCH cpu"
+    gpu_lines = [l for l in out.stderr.splitlines() if "cannot run the engine's kernels" in l]
+    assert all("(no kernel for you); trying the next backend" in l for l in gpu_lines)
+    assert len(gpu_lines) == len(set(gpu_lines)) <= 3  # one line per GPU backend tried
+    code = ("from gg_taichi import backend\n"
+            "def probe():\n    raise RuntimeError('no kernel for you')\n"
+            "try:\n    backend.init('vulkan', 'f32', probe=probe)\n"
+            "except backend.BackendError as e:\n    print('ERR', e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    last = out.strip().splitlines()[-1]
+    assert last.startswith("ERR backend.arch: vulkan"), last
+    assert ("cannot run the engine's kernels (no kernel for you)" in last) or ("not available" in last)
+
+
+def test_event_loop_that_does_nothing_is_a_backend_failure_not_a_collapse():
+    """A launch that leaves replicas unfinished without popping its chunk of events (a
+    broken kernel or a driver's silent loop cut-off) raises EventLoopFailure, exit 2."""
+    from gg_taichi.engine import EDMD, Box, CollapseError, ConstantRestitution
+    from gg_taichi.engine.edmd import EventLoopFailure
+
+    eng = EDMD(Box(64, 16.0), ConstantRestitution(0.8), replicas=2)
+    eng.initialize(1.0, "random", seed=1)
+    eng.advance(0.5)
+    real = eng._advance
+
+    def broken(t_stop, max_events):  # what lavapipe did: nothing, and no error
+        eng.popped.fill(0)
+        eng.done.fill(0)
+        return eng.R
+
+    eng._advance = broken
+    with pytest.raises(EventLoopFailure, match="processed no events at all") as exc:
+        eng.advance(5.0)
+    assert isinstance(exc.value, backend.BackendError) and not isinstance(exc.value, CollapseError)
+
+    def cut_off(t_stop, max_events):  # a loop cut short after 7 events
+        n = real(t_stop, 7)
+        return n if n == 0 else n
+
+    eng._advance = lambda t_stop, max_events: cut_off(t_stop, max_events)
+    with pytest.raises(EventLoopFailure, match="stopped after 7 of 100 events"):
+        eng.advance(50.0, chunk_events=100)
+
+
+def test_f64_probe_and_loop_cap_on_the_cpu():
+    info = backend.current()
+    assert backend._supports_f64("cpu") and info.loop_limit is None
+    assert not backend._supports_f64("metal")

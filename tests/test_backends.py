@@ -83,7 +83,8 @@ def test_runs_on_the_backend_asked(backend_name, precision):
 @pytest.mark.parametrize("law", ["elastic", "eps0.8", "viscoelastic"])
 def test_reference_windows(backend_name, precision, law):
     """The engine's collisions equal the O(N^2) reference's: the same pairs in order,
-    times within the precision's tolerance (f32: windows of 20 collisions)."""
+    times within the precision's tolerance (windows of 50 collisions in f64, 20 in f32:
+    chaos amplifies round-off per collision, see backend_checks.py)."""
     for w, win in enumerate(results(backend_name, precision)["windows"][law]):
         assert len(win["engine_pairs"]) == len(win["ref_pairs"]) > 0, w
         assert win["engine_pairs"] == win["ref_pairs"], f"window {w}"
@@ -97,7 +98,7 @@ def test_same_events_as_the_cpu(gpu, precision):
     (bits may differ between backends; the events must not)."""
     cpu, dev = results("cpu", precision)["same_state"], results(gpu, precision)["same_state"]
     for r, (a, b) in enumerate(zip(cpu, dev)):
-        assert len(a["pairs"]) == len(b["pairs"]) > 50, r
+        assert len(a["pairs"]) == len(b["pairs"]) == 100, r
         assert a["pairs"] == b["pairs"], f"replica {r}"
         np.testing.assert_allclose(b["t"], a["t"], rtol=T_REL[precision])
 
@@ -109,8 +110,8 @@ def test_invariants(backend_name, precision):
     assert np.min(inv["min_gap"]) > -1e3 * eps * 2.0  # diameters
     assert np.max(inv["momentum"]) < 1e3 * eps  # |mean v| against v_th ~ 1.7
     e = np.array(inv["energy"])
-    np.testing.assert_allclose(e, e[0], rtol=1e2 * eps)
-    assert min(inv["collisions"]) > 500
+    np.testing.assert_allclose(e / e[0], 1.0, rtol=0, atol=1e2 * eps)
+    assert min(inv["collisions"]) > 300
 
 
 def test_haff_tau0(backend_name, precision):

@@ -31,7 +31,7 @@ from ..backend import ti
 from . import cells, prediction, rng, scheduling
 from .cells import CellGrid
 from .restitution import ConstantRestitution, Regularization, below_v_star, restitution
-from .state import State
+from .state import FieldTrees, State
 
 #: cell edge in sphere diameters; chosen by ``make bench`` (docs/performance.md)
 DEFAULT_CELL_FACTOR = 1.0
@@ -200,32 +200,24 @@ class EDMD:
         # the scan gathers the occupied cells first while the state sits in a CPU core's cache
         # (see _predict; a remedy for the CPU's branch predictor, so not on GPUs)
         self._gather = self.info.arch == "cpu" and N <= GATHER_MAX_N
-        # 8-byte fields before the State's (which puts its own first) and 4-byte ones after:
-        # SPIR-V backends do not align a field behind an odd number of 4-byte words (state.py)
-        kk = max(int(record_events), 1)
-        self.attempts = ti.field(ti.i64, shape=self.R)  # placement draws so far
-        self.popped = ti.field(ti.i64, shape=self.R)  # events popped by the last _advance
-
-        def fp_fields():
-            self.t_begin = ti.field(self.fp, shape=self.R)  # t_now when _advance last started
-            self.log_t = ti.field(self.fp, shape=(self.R, kk))
-            self.log_v = ti.field(ti.types.vector(6, self.fp), shape=(self.R, kk))
-
-        if self.fp == ti.f64:
-            fp_fields()
         self.st = State(self.R, N, M, self.fp, self.tiny, tc_model=self.reg.tc is not None, gather=self._gather,
                         records=self.info.arch == "cpu")
-        if self.fp != ti.f64:
-            fp_fields()
+        T = FieldTrees(separate=not self.st.records)  # SPIR-V: aligned trees (state.py)
+        kk = max(int(record_events), 1)
+        self.attempts = T.field(ti.i64, self.R)  # placement draws so far
+        self.popped = T.field(ti.i64, self.R)  # events popped by the last _advance
+        self.t_begin = T.field(self.fp, self.R)  # t_now when _advance last started
+        self.log_t = T.field(self.fp, (self.R, kk))
+        self.log_v = T.field(self.fp, (self.R, kk), n=6)
+        self.K = int(record_events)
+        self.log_ij = T.field(ti.i32, (self.R, kk), n=2)
+        self.log_n = T.field(ti.i32, self.R)
+        self.done = T.field(ti.i32, self.R)
+        self.jammed = T.field(ti.i32, self.R)  # 1: the replica's random placement jammed
+        T.finalize()
         params = np.concatenate([self.law.params(), [self.reg.v_star or 0.0, self.reg.tc or 0.0]])
         self._np_fp = np.float64 if self.fp == ti.f64 else np.float32  # host arrays the kernels see
         self.st.law_p.from_numpy(params.astype(self._np_fp))
-        self.K = int(record_events)
-        kk = max(self.K, 1)
-        self.log_ij = ti.field(ti.types.vector(2, ti.i32), shape=(self.R, kk))
-        self.log_n = ti.field(ti.i32, shape=self.R)
-        self.done = ti.field(ti.i32, shape=self.R)
-        self.jammed = ti.field(ti.i32, shape=self.R)  # 1: the replica's random placement jammed
         # the mean velocity each replica should keep (host copy of st.v_drift: only the host sets it)
         self._v_drift = np.zeros((self.R, 3))
         self._N, self._L, self._M = N, float(box.box_length), M

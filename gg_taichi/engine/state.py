@@ -47,6 +47,40 @@ model); ``bytes_per_particle`` reports the exact figure.
 from ..backend import ti
 
 
+class FieldTrees:
+    """Where the engine's fields are allocated.
+
+    CPU (``separate`` False): Taichi's root tree, in creation order.  SPIR-V backends
+    (Vulkan, Metal): one SNode tree for the fields of 8-byte elements (f64, i64) and one
+    for the 4-byte ones.  Each tree is a buffer of its own, so every 64-bit value is
+    8-byte aligned: inside one tree Taichi 1.7.4's SPIR-V backend does not align a field
+    behind 4-byte ones and addresses a 64-bit value at (byte offset >> 3), so it reads
+    and writes 4 bytes off, over its neighbour (lavapipe: the cell-list heads overwrote
+    the first velocities; a record's ev_t its ``count``; issue 14).
+    """
+
+    def __init__(self, separate: bool):
+        self.separate = bool(separate)
+        self._wide = ti.FieldsBuilder() if self.separate else None
+        self._narrow = ti.FieldsBuilder() if self.separate else None
+
+    def field(self, dtype, shape, n: int | None = None):
+        """A dense field of ``dtype`` (an n-vector when n is given) and ``shape``."""
+        f = ti.field(dtype) if n is None else ti.Vector.field(n, dtype)
+        shape = tuple(shape) if isinstance(shape, (tuple, list)) else (shape,)
+        if not self.separate:
+            tree = ti.root
+        else:
+            tree = self._wide if dtype in (ti.f64, ti.i64, ti.u64) else self._narrow
+        tree.dense(ti.i if len(shape) == 1 else ti.ij, shape).place(f)
+        return f
+
+    def finalize(self) -> None:
+        if self.separate:
+            self._wide.finalize()
+            self._narrow.finalize()
+
+
 @ti.data_oriented
 class State:
     """Allocates the fields listed in the module docstring."""
@@ -56,55 +90,63 @@ class State:
         R, N, M = replicas, n, cells_per_side
         self.R, self.N, self.M = R, N, M
         self.records = bool(records)  # array-of-structures records (CPU) or separate arrays
-        ivec = ti.types.vector(3, ti.i32)
-        # Fields of 8-byte elements first, 4-byte ones last: Taichi's SPIR-V backend lays
-        # the fields of a tree end to end without aligning them, and addresses a 64-bit
-        # value at (byte offset >> 3), so an f64 or i64 field behind an odd number of
-        # 4-byte words is read and written 4 bytes off, over its neighbour (issue 14).
-        self.n_coll = ti.field(ti.i64, shape=R)
-        self.n_cross = ti.field(ti.i64, shape=R)
-        self.n_stale = ti.field(ti.i64, shape=R)
-        self.t_now = ti.field(fp, shape=R)
-        self.v_drift = ti.field(ti.types.vector(3, fp), shape=R)  # an f32 run holds no f64
-        self.virial = ti.field(fp, shape=R)
-        self.law_p = ti.field(fp, shape=6)
-        self.heap_t = ti.field(fp, shape=(R, N))
-        self.t_last = ti.field(fp, shape=(R, N) if tc_model else (1, 1))
+        ivec = ti.i32
+        T = FieldTrees(separate=not records)
+        self.n_coll = T.field(ti.i64, R)
+        self.n_cross = T.field(ti.i64, R)
+        self.n_stale = T.field(ti.i64, R)
+        self.t_now = T.field(fp, R)
+        self.v_drift = T.field(fp, R, n=3)  # an f32 run holds no f64
+        self.virial = T.field(fp, R)
+        self.law_p = T.field(fp, 6)
+        self.heap_t = T.field(fp, (R, N))
+        self.t_last = T.field(fp, (R, N) if tc_model else (1, 1))
         # Array-of-structures records, one per access pattern (issue 8): a pair test
         # reads pos, vel, tp and nxt of the partner -- one 64-byte record, one cache
         # line, instead of four lines of four arrays; the event record (32 bytes)
         # is read once per event; img and prv only at crossings.  CPU only: on SPIR-V
         # backends a record's 64-bit members are misaddressed (a write of ev_t lands on
         # the ``count`` beside it; Taichi 1.7.4, issue 14), and GPU threads want
-        # separate arrays anyway; there every field is its own array, 8-byte ones first.
-        self.pos = ti.Vector.field(3, fp)
-        self.vel = ti.Vector.field(3, fp)
-        self.tp = ti.field(fp)
-        self.nxt = ti.field(ti.i32)
-        self.cell = ti.field(ti.i32)
-        self.ev_t = ti.field(fp)
-        self.col_t = ti.field(fp)
-        self.ev_x = ti.field(ti.i32)
-        self.ev_j = ti.field(ti.i32)
-        self.ev_cnt = ti.field(ti.i32)
-        self.count = ti.field(ti.i32)
-        self.img = ti.Vector.field(3, ti.i32)
-        self.prv = ti.field(ti.i32)
+        # separate arrays anyway (FieldTrees).
         if records:
+            self.pos = ti.Vector.field(3, fp)
+            self.vel = ti.Vector.field(3, fp)
+            self.tp = ti.field(fp)
+            self.nxt = ti.field(ti.i32)
+            self.cell = ti.field(ti.i32)
             ti.root.dense(ti.ij, (R, N)).place(self.pos, self.vel, self.tp, self.nxt, self.cell)
+            self.ev_t = ti.field(fp)
+            self.col_t = ti.field(fp)
+            self.ev_x = ti.field(ti.i32)
+            self.ev_j = ti.field(ti.i32)
+            self.ev_cnt = ti.field(ti.i32)
+            self.count = ti.field(ti.i32)
             ti.root.dense(ti.ij, (R, N)).place(self.ev_t, self.col_t, self.ev_x, self.ev_j, self.ev_cnt,
                                                 self.count)
+            self.img = ti.Vector.field(3, ti.i32)
+            self.prv = ti.field(ti.i32)
             ti.root.dense(ti.ij, (R, N)).place(self.img, self.prv)
         else:
-            for f in (self.pos, self.vel, self.tp, self.ev_t, self.col_t, self.nxt, self.cell, self.ev_x,
-                      self.ev_j, self.ev_cnt, self.count, self.img, self.prv):
-                ti.root.dense(ti.ij, (R, N)).place(f)
-        self.head = ti.field(ti.i32, shape=(R, M * M * M))
-        self.ev_k = ti.field(ivec, shape=(R, N) if tiny else (1, 1))
-        self.scan_first = ti.field(ti.i32, shape=(R, 27) if gather else (1, 1))
-        self.scan_image = ti.field(ti.i32, shape=(R, 27) if gather else (1, 1))
-        self.heap = ti.field(ti.i32, shape=(R, N))
-        self.hpos = ti.field(ti.i32, shape=(R, N))
+            self.pos = T.field(fp, (R, N), n=3)
+            self.vel = T.field(fp, (R, N), n=3)
+            self.tp = T.field(fp, (R, N))
+            self.ev_t = T.field(fp, (R, N))
+            self.col_t = T.field(fp, (R, N))
+            self.nxt = T.field(ti.i32, (R, N))
+            self.cell = T.field(ti.i32, (R, N))
+            self.ev_x = T.field(ti.i32, (R, N))
+            self.ev_j = T.field(ti.i32, (R, N))
+            self.ev_cnt = T.field(ti.i32, (R, N))
+            self.count = T.field(ti.i32, (R, N))
+            self.img = T.field(ti.i32, (R, N), n=3)
+            self.prv = T.field(ti.i32, (R, N))
+        self.head = T.field(ti.i32, (R, M * M * M))
+        self.ev_k = T.field(ivec, (R, N) if tiny else (1, 1), n=3)
+        self.scan_first = T.field(ti.i32, (R, 27) if gather else (1, 1))
+        self.scan_image = T.field(ti.i32, (R, 27) if gather else (1, 1))
+        self.heap = T.field(ti.i32, (R, N))
+        self.hpos = T.field(ti.i32, (R, N))
+        T.finalize()
         fpb = 8 if fp == ti.f64 else 4
         # records: hot 7 fp + 2 i32, event 2 fp + 4 i32, cold 4 i32; heap, heap_t,
         # hpos; then the per-cell list heads

@@ -56,3 +56,27 @@ def test_law_from_spec_names():
     assert restitution_law("viscoelastic", c1=0.1, c2=0.006) == ViscoelasticRestitution(0.1, 0.006)
     with pytest.raises(ValueError, match="unknown law"):
         restitution_law("plastic")
+
+
+def test_fifth_root_to_the_last_bits_without_a_64_bit_pow():
+    """v^(1/5) by an f32 pow and Newton steps (no 64-bit transcendental: SPIR-V has none),
+    from 1e-300 to 1e300 and 0 at 0: x^5 = v to 5 x 1.2 ulp (checked in long double; NumPy's
+    v**0.2 is no reference: 0.2 is not 1/5 in binary, 8e-15 off at 1e-300)."""
+    from gg_taichi.engine.restitution import fifth_root
+
+    v = np.concatenate([[0.0], np.geomspace(1e-300, 1e300, 997), np.geomspace(0.5, 2.0, 50)])
+    vin = ti.field(ti.f64, shape=v.size)
+    out = ti.field(ti.f64, shape=v.size)
+    vin.from_numpy(v)
+
+    @ti.kernel
+    def k():
+        for i in range(v.size):
+            out[i] = fifth_root(vin[i])
+
+    k()
+    got = out.to_numpy()
+    assert got[0] == 0.0
+    x = got[1:].astype(np.longdouble)
+    rel = np.abs(x**5 / v[1:].astype(np.longdouble) - 1)
+    assert float(rel.max()) < 5 * 1.2 * 2.0**-52, float(rel.max())
