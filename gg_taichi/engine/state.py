@@ -40,7 +40,9 @@ law_p      (6,)              fp       restitution parameters: law's 4, then v_st
 
 Memory: 128 bytes per particle in f64 (records of 64 + 32 + 16 bytes, heap 16)
 plus 4 bytes per cell (plus 12 bytes per particle for tiny boxes, 8 with the TC
-model); ``bytes_per_particle`` reports the exact figure.
+model); ``bytes_per_particle`` reports the exact figure.  On the CPU the particle
+fields are array-of-structures records; on SPIR-V backends (Vulkan, Metal) separate
+arrays in two SNode trees, one of 8-byte and one of 4-byte elements (:class:`FieldTrees`).
 """
 
 
