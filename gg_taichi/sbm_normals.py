@@ -106,6 +106,19 @@ def _u01(word):
 
 
 @ti.func
+def _log32(u):
+    """log in f32, cast back to the working precision: SPIR-V (Vulkan, Metal) has no 64-bit log, and the
+    tail of a rare (~1 %) slow-path draw needs no more than f32's 1e-7."""
+    return ti.cast(ti.log(ti.cast(u, ti.f32)), float)
+
+
+@ti.func
+def _exp32(x):
+    """exp in f32 (see :func:`_log32`): the wedge test's curve height, compared with a 24-bit uniform."""
+    return ti.cast(ti.exp(ti.cast(x, ti.f32)), float)
+
+
+@ti.func
 def ziggurat_fast(word, zig: ti.template()):
     """The fast path: (normal, accepted) from one word; branch-free (~98.8 % accepted)."""
     iz = ti.cast(word & ti.u32(127), ti.i32)
@@ -130,13 +143,13 @@ def ziggurat_slow(word, zig: ti.template(), k0, k1, c0, c1, c2, n):
         if iz == 0:
             # the tail beyond r (Marsaglia 1964): t = -log(U1)/r, accept if -2 log(U2) > t^2;
             # a rejection retries the tail (it must: the tail's probability is already spent)
-            t = -ti.log(_u01(f1)) / ZIG_R
-            y = -ti.log(_u01(f2))
+            t = -_log32(_u01(f1)) / ZIG_R
+            y = -_log32(_u01(f2))
             if y + y >= t * t:
                 x = ZIG_R + t
                 done = True
         else:
-            if zig[2, iz] + _u01(f1) * (zig[2, iz - 1] - zig[2, iz]) < ti.exp(-0.5 * x * x):
+            if zig[2, iz] + _u01(f1) * (zig[2, iz - 1] - zig[2, iz]) < _exp32(-0.5 * x * x):
                 done = True  # under the curve in the wedge
             else:  # a fresh candidate
                 iz = ti.cast(f0 & ti.u32(127), ti.i32)
