@@ -4,7 +4,8 @@ accelerator against one CPU thread, in f64 and f32, with the f32 error measured.
 Three child processes (Taichi's arch and precision are fixed per process):
 
 1. the baseline: ``--baseline-replicas`` replicas (default 64) on one CPU thread, f64;
-2. ``--replicas`` replicas (default 4096) on ``--arch`` (default cuda), f64;
+2. ``--replicas`` replicas (default 4096) on ``--arch`` (default auto: CUDA, then Vulkan, then Metal;
+   on a CPU-emulated Vulkan device, lavapipe, a dry run of 16 replicas to t = 10), f64;
 3. the same in f32.
 
 Each runs the paper scene (N = 1000, L = 40, eps = 0.8, T0 = 1; seeds keyed by replica, so
@@ -110,13 +111,51 @@ def table(doc: dict) -> str:
     return "\n".join(rows)
 
 
+#: sizes of a dry run on a device that is really the CPU (lavapipe), where 4096 replicas would take hours
+DRY_RUN = dict(replicas=16, baseline_replicas=8, t_end=10.0)
+FULL = dict(replicas=4096, baseline_replicas=64, t_end=100.0)
+
+
+def _starts(arch: str) -> bool:
+    """Taichi starts on ``arch`` here (asked in a child: one backend per process)."""
+    code = ("from gg_taichi import backend\ntry:\n    print(backend.init(%r, 'f32').arch)\n"
+            "except backend.BackendError:\n    print('none')\n" % arch)
+    try:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    except subprocess.TimeoutExpired:
+        return False
+    return out.stdout.strip().endswith(arch)
+
+
+def software_vulkan() -> bool:
+    """Every Vulkan device is a CPU implementation (Mesa's lavapipe): vulkaninfo's device types."""
+    try:
+        out = subprocess.run(["vulkaninfo", "--summary"], capture_output=True, text=True, timeout=60).stdout
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    kinds = [line.split("=")[-1].strip() for line in out.splitlines() if "deviceType" in line]
+    return bool(kinds) and all(k == "PHYSICAL_DEVICE_TYPE_CPU" for k in kinds)
+
+
+def resolve_arch(arch: str) -> tuple[str, bool]:
+    """(arch to measure, whether it is a CPU-emulated device): ``auto`` takes CUDA, then Vulkan, then Metal."""
+    if arch != "auto":
+        return arch, arch == "vulkan" and software_vulkan()
+    for name in ("cuda", "vulkan", "metal"):
+        if _starts(name):
+            return name, name == "vulkan" and software_vulkan()
+    raise RuntimeError("no GPU backend starts here (tried cuda, vulkan, metal); use --arch cpu for a dry run")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="gg-taichi bench-gpu", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--arch", default="cuda", help="accelerator arch (cuda, vulkan, metal; cpu for a dry run)")
-    p.add_argument("--replicas", type=int, default=4096)
-    p.add_argument("--baseline-replicas", type=int, default=64)
-    p.add_argument("--t-end", type=float, default=100.0)
+    p.add_argument("--arch", default="auto",
+                   help="accelerator arch: auto (cuda, then vulkan, then metal), cuda, vulkan, metal; cpu for a "
+                        "dry run. On a CPU-emulated Vulkan device (lavapipe) the default sizes shrink to a dry run")
+    p.add_argument("--replicas", type=int, default=None, help=f"default {FULL['replicas']}")
+    p.add_argument("--baseline-replicas", type=int, default=None, help=f"default {FULL['baseline_replicas']}")
+    p.add_argument("--t-end", type=float, default=None, help=f"default {FULL['t_end']:g}")
     p.add_argument("--samples", type=int, default=12)
     p.add_argument("-o", "--out", default="bench-results/gpu.json")
     p.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
@@ -131,6 +170,18 @@ def main(argv=None) -> int:
             print(exc, file=sys.stderr)
             return 2
         return 0
+    try:
+        arch, emulated = resolve_arch(a.arch) if not a.child else (a.arch, False)
+    except RuntimeError as exc:
+        print(f"gg-taichi bench-gpu: {exc}", file=sys.stderr)
+        return 2
+    sizes = DRY_RUN if emulated else FULL
+    for key, value in sizes.items():
+        if getattr(a, key) is None:
+            setattr(a, key, value)
+    if emulated:
+        print(f"gg-taichi bench-gpu: {arch} runs on a CPU-emulated device (lavapipe): a dry run at "
+              f"{a.replicas} replicas to t = {a.t_end:g}; its speed is not a GPU's", file=sys.stderr)
     if min(a.replicas, a.baseline_replicas) < 2 or a.t_end <= 0 or a.samples < 2:
         print("gg-taichi bench-gpu: --replicas and --baseline-replicas must be >= 2, --t-end > 0, "
               "--samples >= 2", file=sys.stderr)
@@ -141,7 +192,7 @@ def main(argv=None) -> int:
         print(f"gg-taichi bench-gpu: {exc}", file=sys.stderr)
         return 2
     try:
-        doc = run(a.arch, a.replicas, a.baseline_replicas, a.t_end, a.samples, Path(a.out))
+        doc = run(arch, a.replicas, a.baseline_replicas, a.t_end, a.samples, Path(a.out))
     except (RuntimeError, subprocess.TimeoutExpired) as exc:
         print(f"gg-taichi bench-gpu: {exc}", file=sys.stderr)
         return 2

@@ -2,7 +2,7 @@
 ``tests/test_backends.py`` in one run (Taichi serves one backend per process, and a
 SPIR-V compile costs seconds, so the checks are batched into a few subprocesses).
 
-    python tests/backend_checks.py ARCH PRECISION OUT.json
+    python tests/backend_checks.py ARCH PRECISION OUT.json [reference]
 
 writes one JSON object of raw results (event logs, fitted times, invariants); the tests
 judge them, against the O(N^2) reference and against the CPU's results.  Small scenes:
@@ -69,7 +69,9 @@ def reference_windows(law_name, law, windows, size, fp):
     return out
 
 
-def main(arch, precision, out_path):
+def main(arch, precision, out_path, only=None):
+    """Every check; ``only="reference"``: just what a GPU backend is compared against (the events from one
+    state, Haff's tau0, the design flags) -- the CPU's own checks run in-process in tests/engine."""
     from gg_taichi import backend
 
     t_start = time.perf_counter()
@@ -90,7 +92,9 @@ def main(arch, precision, out_path):
     # amplified per collision; 50 collisions keep f64 within 1e-9 on these windows (100 reach
     # 5e-6 on the third window, on the CPU as on Vulkan), 20 keep f32 within 2e-4
     size = 50 if precision == "f64" else 20
-    res["windows"] = {k: reference_windows(k, law, 3, size, fp) for k, law in laws.items()}
+    full = only != "reference"
+    if full:
+        res["windows"] = {k: reference_windows(k, law, 3, size, fp) for k, law in laws.items()}
 
     res.setdefault('section_s', []).append(time.perf_counter() - t_start)
     # 2. events from one given state (compared across backends by the tests)
@@ -108,18 +112,19 @@ def main(arch, precision, out_path):
         res["same_state"].append(dict(pairs=pairs, t=times))
 
     res.setdefault('section_s', []).append(time.perf_counter() - t_start)
-    # 3. invariants at eps = 1: no overlap, momentum, energy
-    box = Box(SAME_STATE_N, SAME_STATE_L)
-    eng = EDMD(box, ConstantRestitution(1.0), replicas=REPLICAS, record_events=RECORD)
-    eng.initialize(1.0, "random", seed=4)
-    gaps, moms, energies = [], [], []
-    for s in eng.sample([0.0, 5.0, 20.0, 40.0]):
-        g, p = runner.invariants(s.position, s.velocity, box.box_length, box.radius)
-        gaps.append(g.tolist())
-        moms.append(p.tolist())
-        energies.append((0.5 * (s.velocity**2).sum(-1).sum(-1)).tolist())
-    res["invariants"] = dict(min_gap=gaps, momentum=moms, energy=energies,
-                             collisions=s.n_collisions.tolist())
+    if full:
+        # 3. invariants at eps = 1: no overlap, momentum, energy
+        box = Box(SAME_STATE_N, SAME_STATE_L)
+        eng = EDMD(box, ConstantRestitution(1.0), replicas=REPLICAS, record_events=RECORD)
+        eng.initialize(1.0, "random", seed=4)
+        gaps, moms, energies = [], [], []
+        for s in eng.sample([0.0, 5.0, 20.0, 40.0]):
+            g, p = runner.invariants(s.position, s.velocity, box.box_length, box.radius)
+            gaps.append(g.tolist())
+            moms.append(p.tolist())
+            energies.append((0.5 * (s.velocity**2).sum(-1).sum(-1)).tolist())
+        res["invariants"] = dict(min_gap=gaps, momentum=moms, energy=energies,
+                                 collisions=s.n_collisions.tolist())
 
     res.setdefault('section_s', []).append(time.perf_counter() - t_start)
     # 4. Haff's law: N = 1000, 8 replicas, eps = 0.8 at phi ~ 0.065
@@ -136,35 +141,36 @@ def main(arch, precision, out_path):
                        tau0_maxwell=kp.tau0_maxwell)
 
     res.setdefault('section_s', []).append(time.perf_counter() - t_start)
-    # 5. determinism: the same spec, seed and backend give the same bits
-    runs = []
-    for _ in range(2):
-        eng = EDMD(Box(SAME_STATE_N, SAME_STATE_L), ViscoelasticRestitution(0.2, 0.024), replicas=REPLICAS,
-                   record_events=RECORD)
-        eng.initialize(1.0, "random", seed=3)
-        eng.advance(5.0)
-        s = eng.snapshot(5.0)
-        runs.append(np.concatenate([s.position.ravel(), s.velocity.ravel()]))
-    res["deterministic"] = bool(np.array_equal(runs[0], runs[1]))
+    if full:
+        # 5. determinism: the same spec, seed and backend give the same bits
+        runs = []
+        for _ in range(2):
+            eng = EDMD(Box(SAME_STATE_N, SAME_STATE_L), ViscoelasticRestitution(0.2, 0.024), replicas=REPLICAS,
+                       record_events=RECORD)
+            eng.initialize(1.0, "random", seed=3)
+            eng.advance(5.0)
+            s = eng.snapshot(5.0)
+            runs.append(np.concatenate([s.position.ravel(), s.velocity.ravel()]))
+        res["deterministic"] = bool(np.array_equal(runs[0], runs[1]))
 
-    res.setdefault('section_s', []).append(time.perf_counter() - t_start)
-    # 6. the SBM's exact MSD (ultraslow law), 10^4 walkers x 2 replicas
-    law = SbmLaw(D0=2.0, tau0=25.0, tau_v0=2.0, alpha=0.0)
-    m = SBM(2, 10_000, "exact")
-    m.start(law, 1)
-    t_prev, msd = 0.0, []
-    t_sbm = [0.5, 5.0, 20.0, 100.0]
-    for t in t_sbm:
-        e = step_schedule(t_prev, t, 0.05)
-        m.run(step_constants(law, e[:-1], e[1:], "exact"))
-        r2 = (m.positions() ** 2).sum(-1).ravel()
-        msd.append([float(r2.mean()), float(r2.std() / np.sqrt(r2.size))])
-        t_prev = t
-    res["sbm"] = dict(t=t_sbm, msd=msd)
+        res.setdefault('section_s', []).append(time.perf_counter() - t_start)
+        # 6. the SBM's exact MSD (ultraslow law), 10^4 walkers x 2 replicas
+        law = SbmLaw(D0=2.0, tau0=25.0, tau_v0=2.0, alpha=0.0)
+        m = SBM(2, 10_000, "exact")
+        m.start(law, 1)
+        t_prev, msd = 0.0, []
+        t_sbm = [0.5, 5.0, 20.0, 100.0]
+        for t in t_sbm:
+            e = step_schedule(t_prev, t, 0.05)
+            m.run(step_constants(law, e[:-1], e[1:], "exact"))
+            r2 = (m.positions() ** 2).sum(-1).ravel()
+            msd.append([float(r2.mean()), float(r2.std() / np.sqrt(r2.size))])
+            t_prev = t
+        res["sbm"] = dict(t=t_sbm, msd=msd)
     res["wall_s"] = time.perf_counter() - t_start
     with open(out_path, "w") as f:
         json.dump(res, f, default=lambda x: x.item() if hasattr(x, "item") else float(x))
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:4])
+    main(*sys.argv[1:5])

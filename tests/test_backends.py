@@ -55,7 +55,10 @@ def results(arch: str, precision: str) -> dict:
         pytest.fail("no Vulkan device: CI runs the tests on Vulkan too; install mesa-vulkan-drivers "
                     "(lavapipe) or a GPU driver", pytrace=False)
     out = Path(os.environ.get("TMPDIR", "/tmp")) / f"gg_taichi-backend-{os.getpid()}-{arch}-{precision}.json"
-    proc = subprocess.run([sys.executable, str(HERE / "backend_checks.py"), arch, precision, str(out)],
+    # the CPU only provides the reference the GPU is compared with: its own checks (reference windows,
+    # invariants, determinism, the SBM) run in-process in tests/engine and tests/test_sbm_model.py
+    only = ["reference"] if arch == "cpu" else []
+    proc = subprocess.run([sys.executable, str(HERE / "backend_checks.py"), arch, precision, str(out), *only],
                           capture_output=True, text=True, timeout=900,
                           env={**os.environ, "PYTHONPATH": str(HERE.parent)})
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -70,6 +73,13 @@ def backend_name(request):
     return request.param
 
 
+@pytest.fixture(params=gpu_backends() or [pytest.param("vulkan", marks=pytest.mark.skip(
+    reason="no Vulkan device here (CI requires one)"))])
+def gpu_name(request):
+    """The GPU backends present: the checks the CPU runs in-process elsewhere."""
+    return request.param
+
+
 @pytest.fixture(params=PRECISIONS)
 def precision(request):
     return request.param
@@ -81,11 +91,11 @@ def test_runs_on_the_backend_asked(backend_name, precision):
 
 
 @pytest.mark.parametrize("law", ["elastic", "eps0.8", "viscoelastic"])
-def test_reference_windows(backend_name, precision, law):
+def test_reference_windows(gpu_name, precision, law):
     """The engine's collisions equal the O(N^2) reference's: the same pairs in order,
     times within the precision's tolerance (windows of 50 collisions in f64, 20 in f32:
     chaos amplifies round-off per collision, see backend_checks.py)."""
-    for w, win in enumerate(results(backend_name, precision)["windows"][law]):
+    for w, win in enumerate(results(gpu_name, precision)["windows"][law]):
         assert len(win["engine_pairs"]) == len(win["ref_pairs"]) > 0, w
         assert win["engine_pairs"] == win["ref_pairs"], f"window {w}"
         np.testing.assert_allclose(win["engine_t"], win["ref_t"], rtol=T_REL[precision])
@@ -103,9 +113,9 @@ def test_same_events_as_the_cpu(gpu, precision):
         np.testing.assert_allclose(b["t"], a["t"], rtol=T_REL[precision])
 
 
-def test_invariants(backend_name, precision):
+def test_invariants(gpu_name, precision):
     """eps = 1: no overlap, momentum zero and energy constant, to the precision's round-off."""
-    inv = results(backend_name, precision)["invariants"]
+    inv = results(gpu_name, precision)["invariants"]
     eps = 1e-12 if precision == "f64" else 2e-5
     assert np.min(inv["min_gap"]) > -1e3 * eps * 2.0  # diameters
     assert np.max(inv["momentum"]) < 1e3 * eps  # |mean v| against v_th ~ 1.7
@@ -128,17 +138,17 @@ def test_haff_tau0(backend_name, precision):
         assert abs(tau.mean() - ref.mean()) < 4 * np.hypot(se, se_ref), (tau.mean(), ref.mean())
 
 
-def test_sbm_exact_msd(backend_name, precision):
+def test_sbm_exact_msd(gpu_name, precision):
     """The SBM's MSD (ultraslow law) within 4 standard errors of its exact value."""
     from gg_taichi.theory import sbm_msd
 
-    s = results(backend_name, precision)["sbm"]
+    s = results(gpu_name, precision)["sbm"]
     for t, (m, se) in zip(s["t"], s["msd"]):
         assert abs(m - sbm_msd(t, 25.0, 2.0, 2.0)) < 4 * se, (t, m, se)
 
 
-def test_deterministic(backend_name, precision):
-    assert results(backend_name, precision)["deterministic"]
+def test_deterministic(gpu_name, precision):
+    assert results(gpu_name, precision)["deterministic"]
 
 
 def test_gpu_design_runs_on_gpus(backend_name, precision):

@@ -43,3 +43,18 @@ def test_missing_accelerator_is_one_line_exit_2(tmp_path, capsys):
                            "--t-end", "5", "-o", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "cuda" in err and not out.exists()
+
+
+def test_a_cpu_emulated_vulkan_device_gets_a_dry_run():
+    """lavapipe is Vulkan on the CPU: make bench-gpu there shrinks to a dry run instead of 4096 replicas."""
+    if not shutil.which("vulkaninfo"):
+        pytest.skip("vulkaninfo is not installed (apt-get install vulkan-tools)")
+    import subprocess
+
+    out = subprocess.run(["vulkaninfo", "--summary"], capture_output=True, text=True).stdout
+    lavapipe_only = "PHYSICAL_DEVICE_TYPE_CPU" in out and "PHYSICAL_DEVICE_TYPE_DISCRETE_GPU" not in out \
+        and "PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU" not in out
+    assert bench_gpu.software_vulkan() == lavapipe_only
+    arch, emulated = bench_gpu.resolve_arch("vulkan")
+    assert arch == "vulkan" and emulated == lavapipe_only
+    assert bench_gpu.resolve_arch("cpu") == ("cpu", False)
