@@ -7,7 +7,9 @@
 # exceeds 1e4 ulp of the thermal speed; per-particle time stamps keep times well
 # conditioned (each event is dt ~ tau_c(t) ~ t / 17 after its particle's stamp).
 # Invariants: no overlap, |P|/N << sqrt(T/m), local tau0 within 5 % all the way.
-# Expected outcome (measured): completes in ~6 s; local tau0 31.7-33.5 (theory 31.8).
+# Expected outcome (measured): completes in ~20 s on 2 cores; local tau0 31.7-33.5 (theory 31.8).
+# 8 replicas: with 4, the local-tau0 check's Student-t level over 115 intervals is 45 sigma
+# and the check is inconclusive (its report says ~7 replicas decide it).
 # f32 is refused for this scene (the predictor's (r.v)^2 leaves f32's normal range).
 name: deep-cooling
 model: edmd
@@ -16,6 +18,6 @@ restitution: {law: constant, value: 0.8}
 initial: {temperature: 1.0, placement: random}
 sampling: {t_end: 4.0e21, log_samples: 120, t_min: 1.0}
 output: {invariants: true}
-replicas: 4
+replicas: 8
 seed: 7
 backend: {arch: cpu, precision: f64}

@@ -262,8 +262,13 @@ def check_tamsd_full(ds, spec, kp, hom) -> Check:
     if gate:
         return gate
     y, e = ds.tamsd.values[-1], ds.tamsd_sem.values[-1]
-    fit = fit_tamsd_model(theory_tamsd, lags, t_len, y, e, p0=(kp.tau0, kp.tau_v0, kp.D0),
-                          bounds=([1e-3, 1e-3, 1e-3], [1e6, 1e6, 1e6]))
+    try:
+        fit = fit_tamsd_model(theory_tamsd, lags, t_len, y, e, p0=(kp.tau0, kp.tau_v0, kp.D0),
+                              bounds=([1e-3, 1e-3, 1e-3], [1e6, 1e6, 1e6]))
+    except (RuntimeError, ValueError) as exc:  # no S1-S3 curve comes near the data: that is the finding
+        return Check("tamsd-full-fit", "fail", expected="an S1-S3 curve", tolerance=3.0,
+                     reason=(f"no curve of Eqs. S1-S3 fits <delta^2(Delta)> at t = {t_len:.3g}: the least-squares "
+                             f"fit from kinetic theory's tau0, tau_v, D0 did not converge ({str(exc).splitlines()[0]})"))
     ok_pts = np.isfinite(y) & np.isfinite(e) & (e > 0)
     pull = np.abs(y[ok_pts] - theory_tamsd(lags[ok_pts], t_len, *fit.values)) / e[ok_pts]
     p = fit.params

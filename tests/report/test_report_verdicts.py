@@ -102,7 +102,8 @@ def test_a_correct_two_replica_run_is_inconclusive_not_failed(two_replicas, tmp_
 
 
 def _corrupt(path, tmp_path, **changes):
-    ds = xr.open_dataset(path).load()
+    with xr.open_dataset(path) as src:
+        ds = src.load()
     for name, fn in changes.items():
         ds[name] = fn(ds)
     out = tmp_path / "bad.nc"
@@ -115,9 +116,9 @@ def test_a_corrupted_two_replica_run_still_fails(two_replicas, tmp_path):
     bad = _corrupt(two_replicas, tmp_path, temperature=lambda ds: np.sqrt(ds.temperature))
     assert checks_of(bad)["haff-law"].verdict == "fail"
     # an ergodic gas would have <delta^2> = <R^2>: give the TAMSD the ensemble MSD's value
-    good = xr.open_dataset(two_replicas)
-    lag = good.lag.values
-    r2 = np.array([np.interp(lag, good.time.values, r) for r in good.msd.values]).mean(0)
+    with xr.open_dataset(two_replicas) as good:
+        lag = good.lag.values
+        r2 = np.array([np.interp(lag, good.time.values, r) for r in good.msd.values]).mean(0)
     bad = _corrupt(two_replicas, tmp_path, tamsd=lambda ds: ds.tamsd * 0 + r2[None, :])
     assert checks_of(bad)["nonergodic"].verdict == "fail"
 
@@ -126,7 +127,8 @@ def test_velocity_correlations_far_from_every_candidate_never_pass(two_replicas,
     # the decay of <v(0).v(t)> sets beta: stretch the time axis of the velocities by 3 (beta / 3)
     good = checks_of(two_replicas)["tau-v-candidate"]
     assert good.verdict in ("pass", "inconclusive"), good
-    ds = xr.open_dataset(two_replicas).load()
+    with xr.open_dataset(two_replicas) as src:
+        ds = src.load()
     v = ds.velocity.values
     t = ds.time.values
     # v(t) of a slower decay: sample the measured velocities at t/3 (per replica, particle, component)
