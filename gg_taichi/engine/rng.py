@@ -62,19 +62,33 @@ def uniform4(seed_lo, seed_hi, c0, c1, c2, c3):
     return u01_pair(w0, w1), u01_pair(w2, w3)
 
 
+def _f64_transcendentals() -> bool:
+    """Compile-time: the run is f64 and its backend has 64-bit log/cos/sin (the CPU, CUDA); SPIR-V
+    backends (Vulkan, Metal) have none (GLSL.std.450), Metal no f64 at all."""
+    spirv = tuple(getattr(ti, name) for name in ("vulkan", "metal", "opengl", "gles") if hasattr(ti, name))
+    return _working_f64() and ti.lang.impl.current_cfg().arch not in spirv
+
+
 @ti.func
 def normal2(seed_lo, seed_hi, c0, c1, c2, c3):
     """Two independent standard normals (Box-Muller) for one counter.
 
-    In single precision on 24-bit uniforms, whatever the working precision: SPIR-V
-    backends (Vulkan, Metal) have no 64-bit log, cos or sin (GLSL.std.450), Metal no
-    f64 at all.  Good to ~1e-7 relative; the uniforms' grain truncates the tails at
-    5.9 sigma.  The engine's initial velocities are rescaled to exactly T0 after.
+    On an f64 run of the CPU or CUDA: on 53-bit uniforms with f64 transcendentals (the draws,
+    and so the bits, of every dataset before the Vulkan port).  On SPIR-V backends, and on
+    every f32 run: in single precision on 24-bit uniforms (good to ~1e-7 relative; the grain
+    truncates the tails at 5.9 sigma).  The engine's initial velocities are rescaled to
+    exactly T0 after either.
     """
-    w0, w1, _w2, _w3 = philox4x32(c0, c1, c2, c3, seed_lo, seed_hi)
-    rad = ti.sqrt(ti.f32(-2.0) * ti.log(_u01_f32(w0)))
-    ang = ti.f32(6.2831853) * _u01_f32(w1)
-    return rad * ti.cos(ang), rad * ti.sin(ang)
+    w0, w1, w2, w3 = philox4x32(c0, c1, c2, c3, seed_lo, seed_hi)
+    if ti.static(_f64_transcendentals()):
+        u1, u2 = u01_pair(w0, w1), u01_pair(w2, w3)
+        rad = ti.sqrt(-2.0 * ti.log(u1))
+        ang = 6.283185307179586 * u2
+        return rad * ti.cos(ang), rad * ti.sin(ang)
+    else:
+        rad = ti.sqrt(ti.f32(-2.0) * ti.log(_u01_f32(w0)))
+        ang = ti.f32(6.2831853) * _u01_f32(w1)
+        return rad * ti.cos(ang), rad * ti.sin(ang)
 
 
 def split_seed(seed: int) -> tuple[int, int]:
