@@ -171,7 +171,7 @@ def main(argv=None) -> int:
             return 2
         return 0
     try:
-        arch, emulated = resolve_arch(a.arch) if not a.child else (a.arch, False)
+        arch, emulated = resolve_arch(a.arch)
     except RuntimeError as exc:
         print(f"gg-taichi bench-gpu: {exc}", file=sys.stderr)
         return 2

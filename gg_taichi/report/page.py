@@ -199,7 +199,7 @@ def dataset_verdict(ds, checks) -> str:
     """A dataset's verdict: its checks', except that a run stopped early is ``incomplete`` (unless a check
     failed) -- the checks judged only the samples before the stop -- when its spec did not declare the stop
     (``expect: {stop: collapse}``, the hard cases) or the stop was not detected cleanly."""
-    v = overall([asdict(c) for c in checks])
+    v = worst(c.verdict for c in checks)
     if v == "fail" or is_study(ds) or str(ds.attrs.get("complete", "true")).lower() != "false":
         return v
     from .stability import expects_stop
