@@ -53,6 +53,11 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from .theory import geometry as _geometry
+from .theory import kinetic as _kinetic
+from .theory import restitution as _restitution
+from .theory.geometry import LATTICE_MARGIN, PHI_CLOSE_PACKING, LatticeGeometry  # noqa: F401 (public)
+
 __all__ = [
     "SpecError",
     "Spec",
@@ -89,8 +94,6 @@ __all__ = [
 # constants (documented in experiments/README.md)
 # ----------------------------------------------------------------------------
 
-#: densest packing of equal spheres (fcc / hcp), pi / (3 sqrt 2)
-PHI_CLOSE_PACKING = math.pi / (3.0 * math.sqrt(2.0))
 #: random sequential addition jams near 0.38; random placement is refused above this
 PHI_RANDOM_MAX = 0.30
 #: log-spaced samples when neither ``log_samples`` nor ``times`` is given
@@ -103,8 +106,6 @@ T_MIN_T_END_FRACTION = 1e-5
 SPEED_RANGE_FACTOR = 6.0
 #: eps_min down to -EPS_ROUNDING counts as 0 (c1 = 2 sqrt(c2) exactly, up to rounding)
 EPS_ROUNDING = 1e-12
-#: relative margin for the lattice fit: nearest-neighbour distance > 2 a (1 + margin)
-LATTICE_MARGIN = 1e-9
 #: f32 guard: precision f32 is refused for constant eps < 1 when Haff's estimate
 #: T(t_end)/T0 = (1 + t_end/tau0)^-2 falls below this.  The predictor squares
 #: b = dr.dv ~ sigma v_th, so b^2 ~ sigma^2 T/m leaves the f32 normals (min 1.2e-38)
@@ -474,52 +475,12 @@ class Initial(_Block):
     )
 
 
-class LatticeGeometry(NamedTuple):
-    """Initial lattices for N spheres in a box of side L (the engine uses fcc)."""
-
-    fcc_cells: int  #: fcc unit cells per side, ceil((N/4)^(1/3))
-    fcc_sites: int  #: 4 fcc_cells^3 >= N
-    fcc_nn_distance: float  #: L / fcc_cells / sqrt(2)
-    sc_per_side: int  #: simple cubic sites per side, ceil(N^(1/3))
-    sc_spacing: float  #: L / sc_per_side
-    diameter: float  #: 2 a
-    fits: bool  #: fcc_nn_distance > 2 a (1 + LATTICE_MARGIN): the engine's test
-    min_box_length: float  #: smallest L for which the fcc lattice fits
-
-
-def _icbrt_ceil(x: int) -> int:
-    """Smallest n >= 1 with n^3 >= x, exactly."""
-    n = max(1, int(round(x ** (1.0 / 3.0))))
-    while n > 1 and (n - 1) ** 3 >= x:
-        n -= 1
-    while n**3 < x:
-        n += 1
-    return n
-
-
 def _lattice(system: System) -> LatticeGeometry:
-    n_part = system.n_particles
-    length = system.box_length
-    dia = 2.0 * system.radius
-    cells = _icbrt_ceil(-(-n_part // 4))  # ceil((N/4)^(1/3)) in integers
-    nn = length / cells / math.sqrt(2.0)
-    sc = _icbrt_ceil(n_part)
-    need = dia * (1.0 + LATTICE_MARGIN)
-    return LatticeGeometry(
-        fcc_cells=cells,
-        fcc_sites=4 * cells**3,
-        fcc_nn_distance=nn,
-        sc_per_side=sc,
-        sc_spacing=length / sc,
-        diameter=dia,
-        fits=nn > need,
-        min_box_length=need * cells * math.sqrt(2.0),
-    )
+    return _geometry.lattice_geometry(system.n_particles, system.box_length, system.radius)
 
 
 def _phi(system: System) -> float:
-    ratio = system.radius / system.box_length  # < 1/2 once validated: no overflow
-    return system.n_particles * (4.0 / 3.0) * math.pi * ratio**3
+    return _geometry.volume_fraction(system.n_particles, system.box_length, system.radius)
 
 
 def _pow(x: float, p: float) -> float:
@@ -1674,17 +1635,11 @@ def _scene_initial(obj: Union[Spec, EdmdScene]) -> Initial:
 
 
 def collision_time(spec: Union[Spec, EdmdScene]) -> float:
-    """Initial Enskog mean time between collisions of a sphere, 1 / omega_E with
-    omega_E = 4 sqrt(pi) n sigma^2 chi(phi) sqrt(T0/m), sigma = 2a, n = N/L^3 and the
-    Carnahan-Starling contact value chi = (1 - phi/2) / (1 - phi)^3."""
+    """Initial Enskog mean time between collisions of a sphere (``theory.kinetic.collision_time``
+    at the scene's T0)."""
     system = _system_of(spec)
-    initial = _scene_initial(spec)
-    phi = _phi(system)
-    chi = (1.0 - phi / 2.0) / (1.0 - phi) ** 3
-    ratio = system.radius / system.box_length
-    n_sigma2 = 4.0 * system.n_particles * ratio * ratio / system.box_length
-    omega = 4.0 * math.sqrt(math.pi) * n_sigma2 * chi * math.sqrt(initial.temperature / system.mass)
-    return math.inf if omega == 0.0 else 1.0 / omega
+    return float(_kinetic.collision_time(system.n_particles, system.box_length, system.radius,
+                                         system.mass, _scene_initial(spec).temperature))
 
 
 def speed_range(spec: Union[Spec, EdmdScene]) -> float:
@@ -1738,24 +1693,8 @@ def uniform_times(spec: Spec) -> Optional[np.ndarray]:
 
 
 def restitution_coefficient(restitution: Restitution, v_n: Any) -> np.ndarray:
-    """Reference eps(v_n) for impact (normal relative) speeds v_n >= 0.
-
-    constant: value.  viscoelastic: 1 - c1 v^(1/5) + c2 v^(2/5), held at its minimum
-    1 - c1^2/(4 c2) past v = (c1/(2 c2))^5 when c2 > 0, and floored at 0 when c2 = 0.
-    With v_star: 1 (elastic) for v_n < v_star.  (tc depends on collision history and is
-    not applied here.)
-    """
-    v = np.abs(np.asarray(v_n, dtype=np.float64))
-    if restitution.law == "constant":
-        eps = np.full_like(v, float(restitution.value))  # type: ignore[arg-type]
-    else:
-        c1, c2 = float(restitution.c1), float(restitution.c2)  # type: ignore[arg-type]
-        x = v**0.2
-        if c2 > 0:
-            x = np.minimum(x, c1 / (2.0 * c2))
-            eps = 1.0 - c1 * x + c2 * x * x
-        else:
-            eps = np.maximum(1.0 - c1 * x, 0.0)
-    if restitution.v_star is not None:
-        eps = np.where(v < restitution.v_star, 1.0, eps)
-    return eps
+    """Reference eps(v_n) of a restitution block for impact speeds v_n >= 0
+    (``theory.restitution.restitution_coefficient``; tc depends on collision history and is
+    not applied here)."""
+    r = restitution
+    return _restitution.restitution_coefficient(v_n, r.law, value=r.value, c1=r.c1, c2=r.c2, v_star=r.v_star)

@@ -18,10 +18,13 @@ All times are in the simulation's time unit, lengths in its length unit.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
+
+from .geometry import number_density, volume_fraction  # noqa: F401 (re-exported: kinetic theory's n, phi)
 
 #: Candidate multipliers of the paper's tau_v(0) = 3 tau_c(0)/2, as functions of eps.
 #:
@@ -40,33 +43,25 @@ TAU_V_FACTORS = MappingProxyType({
 })
 
 
-def number_density(n_particles, box_length):
-    """n = N / L^3 (1/length^3)."""
-    return n_particles / np.asarray(box_length, dtype=float) ** 3
-
-
-def volume_fraction(n_particles, box_length, radius):
-    """Volume fraction phi = n pi sigma^3 / 6 with sigma = 2 * radius (dimensionless)."""
-    sigma = 2.0 * np.asarray(radius, dtype=float)
-    return number_density(n_particles, box_length) * np.pi * sigma ** 3 / 6.0
-
-
 def carnahan_starling_chi(phi):
-    """Pair correlation at contact, chi = (1 - phi/2)/(1 - phi)^3 (Carnahan-Starling)."""
-    phi = np.asarray(phi, dtype=float)
+    """Pair correlation at contact, chi = (1 - phi/2)/(1 - phi)^3 (Carnahan-Starling); scalars or arrays."""
     return (1.0 - phi / 2.0) / (1.0 - phi) ** 3
 
 
 def collision_time(n_particles, box_length, radius, mass, temperature):
     """Enskog mean free time tau_c, 1/tau_c = 4 sqrt(pi) n sigma^2 chi sqrt(T/m).
 
-    ``temperature`` is T = m<v^2>/3 (may be an array; tau_c scales as T^{-1/2}).
+    ``temperature`` is T = m<v^2>/3 (may be an array; tau_c scales as T^{-1/2}); inf at
+    T = 0. n sigma^2 = 4 N (a/L)^2 / L, written so that no power of L can overflow. The
+    spec's default first log time is tau_c(0)/100, so this arithmetic fixes the datasets'
+    time grids: change it only knowing that.
     """
-    n = number_density(n_particles, box_length)
-    sigma = 2.0 * float(radius)
     chi = carnahan_starling_chi(volume_fraction(n_particles, box_length, radius))
-    rate = 4.0 * np.sqrt(np.pi) * n * sigma ** 2 * chi * np.sqrt(np.asarray(temperature, float) / mass)
-    return 1.0 / rate
+    ratio = radius / box_length
+    n_sigma2 = 4.0 * n_particles * ratio * ratio / box_length
+    omega = 4.0 * math.sqrt(math.pi) * n_sigma2 * chi * np.sqrt(temperature / mass)
+    with np.errstate(divide="ignore"):
+        return np.divide(1.0, omega)
 
 
 def sonine_a2(restitution):
