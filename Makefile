@@ -23,10 +23,10 @@ test: $(STAMP)  ## the test suite (pytest exit 5, no tests, fails too)
 	$(PY) -m pytest -q tests
 
 bench: $(STAMP)  ## engine speed: medians of 5 runs, JSON in bench-results/
-	$(PY) -m gg_taichi.bench --out bench-results/bench.json
+	$(PY) -m gg_taichi.bench.cpu --out bench-results/bench.json
 
 bench-gpu: $(STAMP)  ## issue 8's GPU check: 4096 replicas, f64 and f32, against one CPU thread (auto arch; a dry run on lavapipe)
-	$(PY) -m gg_taichi.bench_gpu --out bench-results/gpu.json
+	$(PY) -m gg_taichi.bench.gpu --out bench-results/gpu.json
 
 experiment: $(DEFAULT_EXPERIMENT)  ## the paper's Fig. 2 scene: data/ dataset and reports/ HTML
 

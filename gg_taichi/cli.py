@@ -99,7 +99,7 @@ def main(argv=None) -> int:
     parser = _parser()
     args, rest = parser.parse_known_args(argv)
     if args.command == "bench":
-        from . import bench
+        from .bench import cpu as bench
 
         return bench.main(rest)
     if rest:

@@ -76,7 +76,7 @@ def main(arch, precision, out_path, only=None):
 
     t_start = time.perf_counter()
     info = backend.init(arch, precision)
-    from gg_taichi import runner
+    from gg_taichi.harness import tasks
     from gg_taichi.engine import EDMD, Box, ConstantRestitution, ViscoelasticRestitution
     from gg_taichi.sbm import SBM, SbmLaw, step_constants, step_schedule
     from gg_taichi.theory import kinetic_parameters
@@ -119,7 +119,7 @@ def main(arch, precision, out_path, only=None):
         eng.initialize(1.0, "random", seed=4)
         gaps, moms, energies = [], [], []
         for s in eng.sample([0.0, 5.0, 20.0, 40.0]):
-            g, p = runner.invariants(s.position, s.velocity, box.box_length, box.radius)
+            g, p = tasks.invariants(s.position, s.velocity, box.box_length, box.radius)
             gaps.append(g.tolist())
             moms.append(p.tolist())
             energies.append((0.5 * (s.velocity**2).sum(-1).sum(-1)).tolist())

@@ -140,7 +140,7 @@ def test_cli_refuses_and_leaves_every_file(files, args, needles):
 
 def test_bench_gpu_refuses_a_foreign_output(files):
     before = _bytes(files)
-    refused(cli("-o", "my.yaml", "--arch", "cpu", cwd=files, module="gg_taichi.bench_gpu"),
+    refused(cli("-o", "my.yaml", "--arch", "cpu", cwd=files, module="gg_taichi.bench.gpu"),
             "my.yaml", "not a gg-taichi bench-gpu JSON")
     assert _bytes(files) == before
 

@@ -413,7 +413,7 @@ def fig_hcs(hom):
 # ------------------------------------------------------------------ stability invariants
 def fig_stability(ds, spec):
     from .common import is_elastic
-    from .stability import carnahan_starling_z
+    from ..theory.kinetic import carnahan_starling_z
 
     # a variable without one finite value (min_gap of N = 1) has nothing to draw on a log axis
     panels = [v for v in ("min_gap", "momentum", "compressibility") if v in ds and np.isfinite(ds[v].values).any()]

@@ -6,7 +6,7 @@ Inputs of ``gg-taichi report``:
 * a study dataset (netCDF with a ``study`` attribute, variables ``err_*`` /
   ``floor_*`` against a cost ``wall_s``; see :mod:`gg_taichi.studies`),
 * a sweep's combined dataset (attributes ``sweep`` and ``runs``): its runs are reported,
-* a benchmark JSON written by ``make bench`` (:mod:`gg_taichi.bench`: keys
+* a benchmark JSON written by ``make bench`` (:mod:`gg_taichi.bench.cpu`: keys
   ``results`` (EDMD cases) and ``sbm``), which adds the performance page.
 
 Anything else is a :class:`ReportError` (one line, exit code 2).

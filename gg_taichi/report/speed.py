@@ -8,7 +8,7 @@ the default point) or an attribute ``default`` (``"dim=value, dim=value"``), and
 ``sbm-speed-error`` the spec's own integrator and step. The SBM study keeps its
 specific checks (the exact integrator at the floor, Euler of weak order 1).
 
-The benchmark JSON (``make bench``, :mod:`gg_taichi.bench`) gives the engine's
+The benchmark JSON (``make bench``, :mod:`gg_taichi.bench.cpu`) gives the engine's
 collisions per second against N and replicas (threads), the cost per collision
 against N, and the SBM particle-steps per second.
 """

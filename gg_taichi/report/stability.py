@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from ..theory.kinetic import carnahan_starling_z
 from .common import Check, agree, finite_times, is_elastic, level_text, not_applicable, verdict, with_note
 
 PHI_FREEZING = 0.494  # hard-sphere fluid branch ends (freezing); above: coexistence, crystal, glass
@@ -31,11 +32,6 @@ def machine_epsilon(ds) -> float:
 
 def _dtype(ds):
     return np.float32 if ds.attrs.get("precision") == "f32" else np.float64
-
-
-def carnahan_starling_z(phi):
-    """Z_CS = (1 + phi + phi^2 - phi^3) / (1 - phi)^3 (hard-sphere fluid)."""
-    return (1 + phi + phi ** 2 - phi ** 3) / (1 - phi) ** 3
 
 
 def carnahan_starling_accuracy(phi) -> float:

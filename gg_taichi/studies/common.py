@@ -188,7 +188,7 @@ def write_dataset(out, *, study: str, spec_yaml: str, spec_hash: str, title: str
     import xarray as xr
 
     from .. import __version__, backend
-    from ..datasets import git_commit
+    from ..harness.dataset import git_commit
 
     if default not in labels:
         default_note = f"{default} (not among the points)"

@@ -32,7 +32,8 @@ from typing import Literal, Optional
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, conint, conlist
 
-from .. import runner, specs
+from .. import specs
+from ..harness import tasks
 from .common import StudyError, StudySpec, canonical, scene_with, write_dataset
 
 NAME = "edmd-precision"
@@ -58,7 +59,7 @@ class Spec(StudySpec):
 # ------------------------------------------------------------------ child side
 def min_gap(position: np.ndarray, box_length: float, radius: float) -> np.ndarray:
     """Per replica: min over pairs of (|r_ij| - 2a) / 2a, position (R, N, 3) any image; inf for N = 1."""
-    gap, _ = runner.invariants(position, position, box_length, radius)
+    gap, _ = tasks.invariants(position, position, box_length, radius)
     return np.where(np.isnan(gap), np.inf, gap / (2 * radius))
 
 
@@ -72,7 +73,7 @@ def measure(spec_yaml: str, threads: Optional[int]) -> dict:
 
     s = spec.system
     # the drift correction off: this study measures the round-off it would hide
-    eng = runner.engine_for(spec, spec.replicas, momentum_tolerance=None)
+    eng = tasks.engine_for(spec, spec.replicas, momentum_tolerance=None)
     eng.initialize(spec.initial.temperature, spec.initial.placement, spec.seed)
     eng.advance(0.0)  # compiles
     eng.stats.wall_s = 0.0

@@ -25,7 +25,8 @@ from typing import ClassVar, Literal, Optional
 import numpy as np
 from pydantic import Field, PositiveFloat, conint, conlist
 
-from .. import runner, specs
+from .. import specs
+from ..harness import tasks
 from .common import StudyError, StudySpec, canonical, write_dataset
 
 NAME = "tamsd-grid"
@@ -74,7 +75,7 @@ def _source(study: "Spec", scene: Optional[specs.Spec], source: str):
 def _positions(scene: Optional[specs.Spec], path: Optional[Path], source: str):
     """(uniform positions (R, n, N, 3), scene spec or None, simulation wall time or nan)."""
     if path is None:
-        res = runner.run_task(scene.to_yaml(), 0, scene.replicas)
+        res = tasks.run_task(scene.to_yaml(), 0, scene.replicas)
         if res.incomplete:
             raise StudyError(f"{source}: the scene stopped early ({res.incomplete}); shorten it")
         return res.uniform_position, scene, res.wall_s

@@ -48,6 +48,11 @@ def carnahan_starling_chi(phi):
     return (1.0 - phi / 2.0) / (1.0 - phi) ** 3
 
 
+def carnahan_starling_z(phi):
+    """Compressibility of the hard-sphere fluid, Z_CS = (1 + phi + phi^2 - phi^3) / (1 - phi)^3 (Carnahan-Starling)."""
+    return (1 + phi + phi ** 2 - phi ** 3) / (1 - phi) ** 3
+
+
 def collision_time(n_particles, box_length, radius, mass, temperature):
     """Enskog mean free time tau_c, 1/tau_c = 4 sqrt(pi) n sigma^2 chi sqrt(T/m).
 
@@ -62,6 +67,13 @@ def collision_time(n_particles, box_length, radius, mass, temperature):
     omega = 4.0 * math.sqrt(math.pi) * n_sigma2 * chi * np.sqrt(temperature / mass)
     with np.errstate(divide="ignore"):
         return np.divide(1.0, omega)
+
+
+def virial_compressibility(virial, n_particles, temperature, duration):
+    """Compressibility Z = PV/(N T) = 1 + W / (3 N T dt) of hard spheres from the collision virial
+    W = sum m r_ij . dv_i over an interval dt of mean temperature T (virial theorem; compared with
+    Carnahan-Starling's Z(phi) in the report). Scalars or arrays."""
+    return 1.0 + virial / (3.0 * n_particles * temperature * duration)
 
 
 def sonine_a2(restitution):

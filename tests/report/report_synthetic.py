@@ -169,7 +169,7 @@ def elastic_dataset(*, phi=0.3, N=500, R=4, Z_factor=1.0, min_gap=1e-14, momentu
     """eps = 1 with the invariants of output.invariants: gap, momentum (a drift reaching ``momentum_rel`` of the
     thermal speed at the end), compressibility (Carnahan-Starling with 0.3 % replica scatter, times ``Z_factor``),
     and a constant T (plus ``T_drift`` relative at the end)."""
-    from gg_taichi.report.stability import carnahan_starling_z
+    from gg_taichi.theory.kinetic import carnahan_starling_z
 
     rng = np.random.default_rng(seed)
     L = float((N * np.pi * 8 / 6 / phi) ** (1 / 3))  # phi = N pi (2a)^3 / (6 L^3), a = 1

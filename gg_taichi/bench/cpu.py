@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import OutputError, atomic_write, check_outputs
+from ..files import OutputError, atomic_write, check_outputs
 
 PHI_PAPER_L_PER_N13 = 40.0 / 1000 ** (1 / 3)  # L = 40 for N = 1000: phi = 0.0654
 
@@ -75,7 +75,7 @@ def numpy_exact_steps(x, v, coef, rng) -> None:
 
 
 def _sbm_setup():
-    from .sbm import SbmLaw, step_schedule
+    from ..sbm import SbmLaw, step_schedule
 
     law = SbmLaw(2.0, 25.0, 2.0, 0.0)
     edges = step_schedule(0.0, SBM_STEPS * 0.05, 0.05)
@@ -84,11 +84,11 @@ def _sbm_setup():
 
 def _measure_sbm(name: str, repeats: int) -> dict:
     """Particle-steps per second of the SBM integrators (paper Eq. 8), 2 threads."""
-    from . import backend
+    from .. import backend
 
     m_walkers, integrator, threads = SBM_CASES[name]
     info = backend.init("cpu", "f64", threads=threads)
-    from .sbm import SBM, step_constants
+    from ..sbm import SBM, step_constants
 
     law, edges = _sbm_setup()
     t0 = time.perf_counter()
@@ -113,11 +113,11 @@ def _measure_sbm(name: str, repeats: int) -> dict:
 def _measure_sbm_side_by_side(repeats: int) -> dict:
     """The Taichi exact kernel on 1 thread against :func:`numpy_exact_steps` on 1 thread,
     alternating repetitions in one process; the speed-up is the median of the per-pair ratios."""
-    from . import backend
+    from .. import backend
 
     name, m_walkers = SBM_SIDE_BY_SIDE
     info = backend.init("cpu", "f64", threads=1)
-    from .sbm import SBM, step_constants
+    from ..sbm import SBM, step_constants
 
     law, edges = _sbm_setup()
     coef = step_constants(law, edges[:-1], edges[1:], "exact")
@@ -151,11 +151,11 @@ def _measure_sbm_side_by_side(repeats: int) -> dict:
 def _measure_sampling(repeats: int, cell_factor: float) -> dict:
     """Host time per sample beyond the event loop: what closely spaced samples cost
     (the uniform grid of the TAMSD takes 10^4 of them)."""
-    from . import backend
+    from .. import backend
 
     name, n, eps, replicas, samples = SAMPLING_CASE
     info = backend.init("cpu", "f64", threads=1)
-    from .engine import EDMD, Box, ConstantRestitution
+    from ..engine import EDMD, Box, ConstantRestitution
 
     eng = EDMD(Box(n, PHI_PAPER_L_PER_N13 * n ** (1 / 3)), ConstantRestitution(eps), replicas=replicas,
                cell_factor=cell_factor)
@@ -179,7 +179,7 @@ def _measure_sampling(repeats: int, cell_factor: float) -> dict:
 
 def _measure(name: str, repeats: int, cell_factor: float) -> dict:
     """Run one case in this process (called in a child process)."""
-    from . import backend
+    from .. import backend
 
     if name in SBM_CASES:
         return _measure_sbm(name, repeats)
@@ -190,8 +190,8 @@ def _measure(name: str, repeats: int, cell_factor: float) -> dict:
 
     n, eps, replicas, threads, target = CASES[name]
     info = backend.init("cpu", "f64", threads=threads)
-    from .engine import EDMD, Box, ConstantRestitution
-    from .theory import collision_time
+    from ..engine import EDMD, Box, ConstantRestitution
+    from ..theory import collision_time
 
     box = Box(n, PHI_PAPER_L_PER_N13 * n ** (1 / 3))
     t0 = time.perf_counter()
@@ -245,7 +245,7 @@ def _measure(name: str, repeats: int, cell_factor: float) -> dict:
 
 def _child(name: str, repeats: int, cell_factor: float, cache_dir: str) -> dict:
     env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache_dir, GG_TAICHI_THREADS="")
-    out = subprocess.run([sys.executable, "-m", "gg_taichi.bench", "--child", name,
+    out = subprocess.run([sys.executable, "-m", "gg_taichi.bench.cpu", "--child", name,
                           "--repeats", str(repeats), "--cell-factor", str(cell_factor)],
                          capture_output=True, text=True, env=env, check=False)
     if out.returncode != 0:
@@ -339,7 +339,7 @@ def main(argv=None) -> int:
     p.add_argument("-o", "--out", default="bench-results/bench.json", help="JSON results file")
     p.add_argument("--child", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
-    from .engine.edmd import DEFAULT_CELL_FACTOR
+    from ..engine.edmd import DEFAULT_CELL_FACTOR
 
     cell_factor = a.cell_factor if a.cell_factor is not None else DEFAULT_CELL_FACTOR
     if a.child:

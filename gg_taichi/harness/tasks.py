@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import specs as specs_mod
+from .. import specs as specs_mod
+from ..theory.kinetic import virial_compressibility
 
 
 @dataclass
@@ -58,7 +59,7 @@ def engine_for(spec, replicas: int, **overrides):
     ``overrides``: further :class:`~gg_taichi.engine.EDMD` arguments (a study's
     ``momentum_tolerance=None``, say).
     """
-    from .engine import EDMD, Box, Regularization, restitution_law
+    from ..engine import EDMD, Box, Regularization, restitution_law
 
     sysm, rest = spec.system, spec.restitution
     box = Box(sysm.n_particles, sysm.box_length, sysm.radius, sysm.mass)
@@ -101,7 +102,7 @@ def ensure_backend(spec, arch: str | None = None):
     """The backend the spec (or ``arch``) asks for.  A GPU backend must first run a small
     scene of the spec's model (:func:`smoke_test`): with ``auto`` one that cannot falls
     back to the next candidate (one line on stderr), an explicit one is a BackendError."""
-    from . import backend
+    from .. import backend
 
     want = arch or spec.backend.arch
     cur = backend.current()
@@ -115,7 +116,7 @@ def smoke_test(spec) -> None:
     running backend; raises if a kernel fails to compile, or runs wrongly (no events,
     a truncated event loop: EventLoopFailure, or non-finite walkers)."""
     if spec.model == "sbm":
-        from . import sbm as sbm_mod
+        from .. import sbm as sbm_mod
 
         model = sbm_mod.SBM(2, 8, spec.sbm.integrator)
         law = sbm_mod.SbmLaw(1.0, 1.0, 0.5, 0.0)
@@ -124,7 +125,7 @@ def smoke_test(spec) -> None:
         if not np.all(np.isfinite(model.positions())) or not np.any(model.positions() != 0):
             raise RuntimeError("the SBM kernel gave no finite motion")
         return
-    from .engine import EDMD, Box, Regularization, restitution_law
+    from ..engine import EDMD, Box, Regularization, restitution_law
 
     rest = spec.restitution
     law = restitution_law(rest.law, value=rest.value, c1=rest.c1, c2=rest.c2)
@@ -210,23 +211,25 @@ class _Recorder:
                     self.sink(self.start, ku - b, self.upos[:, :b + 1])
 
     def _record_invariants(self, j, position, velocity, virial):
-        """Min gap, momentum, and Z = PV/(N T) = 1 + W / (3 N T dt) from the collision
-        virial W = sum m r_ij . dv_i over (t_prev, t], T the interval's mean."""
+        """Min gap, momentum, and the compressibility Z from the collision virial over (t_prev, t]
+        (``theory.kinetic.virial_compressibility``), T the interval's mean."""
         t, T = self.t_log[j], self.temperature[:, j]
         self.min_gap[:, j], self.momentum[:, j] = invariants(position, velocity, *self.box)
         if self._last is not None and t > self._last[0]:
             t0, T0, W0 = self._last
-            self.compressibility[:, j] = 1.0 + (virial - W0) / (3.0 * self.n * 0.5 * (T + T0) * (t - t0))
+            self.compressibility[:, j] = virial_compressibility(virial - W0, self.n, 0.5 * (T + T0), t - t0)
         self._last = (t, T, np.asarray(virial, dtype=np.float64))
 
     def result(self, wall_s, info, incomplete=None, extra=None) -> TaskResult:
         upos = None if self.sink is not None else self.upos  # streamed out already
         inv = ((self.min_gap, self.momentum, self.compressibility) if self.box is not None
                else (None, None, None))
-        return TaskResult(self.start, self.count, self.temperature, self.msd, self.n_coll, self.n_ev,
-                          self.pos, self.vel, upos, wall_s, info.arch, info.precision,
-                          info.taichi_version, *inv, incomplete=incomplete, n_done=self.n_done,
-                          extra=extra or {})
+        return TaskResult(start=self.start, count=self.count, temperature=self.temperature, msd=self.msd,
+                          n_collisions=self.n_coll, n_events=self.n_ev, position=self.pos,
+                          velocity=self.vel, uniform_position=upos, wall_s=wall_s, arch=info.arch,
+                          precision=info.precision, taichi_version=info.taichi_version,
+                          min_gap=inv[0], momentum=inv[1], compressibility=inv[2],
+                          incomplete=incomplete, n_done=self.n_done, extra=extra or {})
 
 
 def run_task(spec_yaml: str, start: int, count: int, arch: str | None = None,
@@ -242,7 +245,7 @@ def run_task(spec_yaml: str, start: int, count: int, arch: str | None = None,
     :data:`UNIFORM_BLOCK` samples (block: (count, n, N, 3), samples k0..k0+n-1)
     instead of being held until the end.
     """
-    from .engine import CollapseError
+    from ..engine import CollapseError
 
     spec = specs_mod.parse_spec(spec_yaml)
     info = ensure_backend(spec, arch)
@@ -286,7 +289,7 @@ def _run_sbm_task(spec, start, count, info, progress, uniform_sink) -> TaskResul
     temperature holds <v^2>/3 (T/m: walkers have unit mass), n_events the steps taken,
     n_collisions zero.
     """
-    from . import sbm as sbm_mod
+    from .. import sbm as sbm_mod
 
     if hasattr(progress, "compiling"):
         progress.compiling()

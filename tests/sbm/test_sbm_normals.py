@@ -1,4 +1,4 @@
-"""The SBM kernel's normals (sbm_normals): Philox4x32-7, the ziggurat tables, the distribution."""
+"""The SBM kernel's normals (gg_taichi.sbm.normals): Philox4x32-7, the ziggurat tables, the distribution."""
 
 import numpy as np
 import pytest
@@ -11,7 +11,7 @@ from gg_taichi.engine import rng
 @pytest.fixture(scope="module")
 def zn():
     backend.ensure()
-    from gg_taichi import sbm_normals
+    from gg_taichi.sbm import normals as sbm_normals
 
     return sbm_normals
 

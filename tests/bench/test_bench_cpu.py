@@ -4,7 +4,8 @@ counts that kinetic theory fixes (so a benchmark of a wrong engine cannot pass).
 import json
 import math
 
-from gg_taichi import bench, report
+from gg_taichi import report
+from gg_taichi.bench import cpu as bench
 from gg_taichi.theory import collision_time
 
 

@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from .. import __version__
+from .tasks import UNIFORM_BLOCK
 
 REFERENCE = ("A. Bodrova, A. V. Chechkin, A. G. Cherstvy, R. Metzler, "
              "Nonergodic dynamics of force-free granular gases (2015)")
@@ -150,7 +151,7 @@ class DatasetWriter:
         v.long_name = long_name
 
     def write_task(self, res) -> None:
-        """Write one task's replica block (a :class:`gg_taichi.runner.TaskResult`)."""
+        """Write one task's replica block (a :class:`gg_taichi.harness.tasks.TaskResult`)."""
         sl = slice(res.start, res.start + res.count)
         for name in ("temperature", "msd", "n_collisions", "n_events", "position", "velocity",
                      "min_gap", "momentum", "compressibility"):
@@ -232,7 +233,6 @@ def _chunks(R, n_uniform, n_particles):
     Samples arrive in time blocks (streamed); the TAMSD reads particle blocks
     over all times, touching each chunk once per pass.
     """
-    from .runner import UNIFORM_BLOCK
 
     return (1, min(UNIFORM_BLOCK, n_uniform), min(n_particles, 4096), 3)
 

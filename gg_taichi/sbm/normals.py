@@ -26,8 +26,8 @@ import math
 
 import numpy as np
 
-from .backend import ti
-from .engine import rng
+from ..backend import ti
+from ..engine import rng
 
 #: the last counter word of fallback draws (normal n, attempt j): STREAM_ZIG_FALLBACK + 64 n + j
 STREAM_ZIG_FALLBACK = 0x00010000

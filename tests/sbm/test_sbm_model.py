@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from gg_taichi import runner, specs
+from gg_taichi import specs
+from gg_taichi.harness import tasks
 from gg_taichi.sbm import SBM, SbmLaw, step_constants, step_schedule
 from gg_taichi.theory import sbm_msd, sbm_tamsd, sbm_velocity_correlation, sbm_velocity_variance
 
@@ -128,7 +129,7 @@ backend: {arch: cpu}
 """)
     from gg_taichi.analysis import tamsd
 
-    res = runner.run_task(spec.to_yaml(), 0, 2)
+    res = tasks.run_task(spec.to_yaml(), 0, 2)
     tm = tamsd(res.uniform_position, 1.0, lags=[1, 10, 50, 200], lengths=[400])
     th = sbm_tamsd(tm.lags, 400.0, 25.0, 2.0, 2.0)
     pulls = (tm.mean[0] - th) / np.sqrt(tm.sem[0] ** 2 + (0.002 * th) ** 2)

@@ -32,17 +32,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import OutputError, atomic_write, check_outputs
+from ..files import OutputError, atomic_write, check_outputs
 
 SCENE = dict(n=1000, box_length=40.0, restitution=0.8, temperature=1.0, seed=2015)
 
 
 def _child(arch: str, precision: str, replicas: int, t_end: float, samples: int) -> dict:
     """One ensemble in this process; temperatures per replica at log-spaced times."""
-    from . import backend
+    from .. import backend
 
     info = backend.init(arch, precision, threads=1 if arch == "cpu" else None)
-    from .engine import EDMD, Box, ConstantRestitution
+    from ..engine import EDMD, Box, ConstantRestitution
 
     box = Box(SCENE["n"], SCENE["box_length"])
     t0 = time.perf_counter()
@@ -63,7 +63,7 @@ def _child(arch: str, precision: str, replicas: int, t_end: float, samples: int)
 
 
 def _run_child(arch, precision, replicas, t_end, samples, timeout) -> dict:
-    cmd = [sys.executable, "-m", "gg_taichi.bench_gpu", "--child", arch, precision, str(replicas),
+    cmd = [sys.executable, "-m", "gg_taichi.bench.gpu", "--child", arch, precision, str(replicas),
            str(t_end), str(samples)]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False,
                          env=dict(os.environ, GG_TAICHI_THREADS=""))

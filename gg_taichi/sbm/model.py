@@ -17,7 +17,7 @@ Integrators (``sbm.integrator``):
 The per-step constants are computed once per step in NumPy (shared by all walkers); the
 walkers advance in a Taichi kernel, parallel over (replica, walker).  Gaussian numbers come
 from Philox keyed by (seed, replica, walker, step), so results do not depend on thread order:
-by default a ziggurat on Philox4x32-7 words (:mod:`gg_taichi.sbm_normals`, ~4x cheaper than
+by default a ziggurat on Philox4x32-7 words (:mod:`gg_taichi.sbm.normals`, ~4x cheaper than
 Box-Muller per step, docs/performance.md), Box-Muller with ``normal_draw="box-muller"``.
 """
 
@@ -26,10 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import backend
-from .backend import ti
-from . import sbm_normals as normals
-from .engine import rng
+from .. import backend
+from ..backend import ti
+from ..engine import rng
+from . import normals
 
 STREAM_SBM = 7
 
@@ -63,7 +63,7 @@ def law_from_spec(sbm) -> SbmLaw:
         return SbmLaw(sbm.D0, sbm.tau0, sbm.tau_v0, 0.0)
     if sbm.law == "power":
         return SbmLaw(sbm.D0, sbm.tau0, sbm.tau_v0, sbm.alpha)
-    from .theory import collision_time, kinetic_parameters, viscoelastic_tau0
+    from ..theory import collision_time, kinetic_parameters, viscoelastic_tau0
 
     sc = sbm.edmd
     s, r, i = sc.system, sc.restitution, sc.initial
@@ -81,7 +81,7 @@ def law_from_spec(sbm) -> SbmLaw:
 #: the integrators of ``sbm.integrator``; those that need a step cap ``sbm.dt``
 INTEGRATORS = ("exact", "midpoint", "euler")
 NEEDS_DT = ("midpoint", "euler")
-#: the kernel's normal draws: ``ziggurat`` on Philox4x32-7 (default, :mod:`gg_taichi.sbm_normals`) or
+#: the kernel's normal draws: ``ziggurat`` on Philox4x32-7 (default, :mod:`gg_taichi.sbm.normals`) or
 #: ``box-muller`` on Philox4x32-10 (:func:`gg_taichi.engine.rng.normal4`, the draw before issue 17)
 NORMAL_DRAWS = ("ziggurat", "box-muller")
 
@@ -133,7 +133,7 @@ def step_constants(law: SbmLaw, t0, t1, integrator: str) -> np.ndarray:
     midpoint: the OU transition with D, tau_v frozen at the midpoint (theory.ou_transition).
     euler: 1 - h/tau_v, h, sqrt(2 D h)/tau_v, 0, 0 (midpoint coefficients).
     """
-    from .theory.sbm_transition import ou_transition, sbm_transition
+    from ..theory.sbm_transition import ou_transition, sbm_transition
 
     t0, t1 = np.asarray(t0, dtype=float), np.asarray(t1, dtype=float)
     h = t1 - t0
@@ -182,7 +182,7 @@ def _steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), coef
             a, drift, sd_v = coef[s, 0], coef[s, 1], coef[s, 2]
             zv = ti.Vector([0.0, 0.0, 0.0])
             zx = ti.Vector([0.0, 0.0, 0.0])
-            if ti.static(ziggurat):  # one Philox-7 word per normal (sbm_normals)
+            if ti.static(ziggurat):  # one Philox-7 word per normal (sbm.normals)
                 w0, w1, w2, w3 = normals.philox4x32_7(ti.u32(i), ks, rr, ti.u32(STREAM_SBM), seed_lo, seed_hi)
                 if ti.static(euler):
                     z0, z1, z2 = normals.ziggurat3(w0, w1, w2, zig, seed_lo, seed_hi, ti.u32(i), ks, rr)

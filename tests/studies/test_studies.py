@@ -218,7 +218,7 @@ def test_shipped_study_specs_load(name):
     """experiments/studies/<name>.yaml selects its study; make <name> runs it."""
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "experiments" / "studies" / f"{name}.yaml"
+    path = Path(__file__).resolve().parents[2] / "experiments" / "studies" / f"{name}.yaml"
     study, scene, fn = studies.load_study(path)
     assert study.study == name and scene is not None and callable(fn)
     if name == "edmd-ensemble-error":  # the default specs' ensemble is one of the points

@@ -8,7 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
-from gg_taichi import bench_gpu
+from gg_taichi.bench import gpu as bench_gpu
 
 
 def test_dry_run_on_the_cpu(tmp_path):
