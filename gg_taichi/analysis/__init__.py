@@ -8,9 +8,14 @@ observables
 tamsd
     Time-averaged MSD (paper Eq. 3) on a (length, lag) grid, ergodicity
     breaking parameter, amplitude scatter and aging.
-fits
-    Haff-law fit, slope of ``<R^2>`` vs ``ln t``, local exponents with
-    bootstrap, power-law / log-law fits and a generic ``fit_curve``.
+fitting
+    Generic fits with covariances: weighted linear least squares, ``fit_curve``,
+    power-law and log-law fits.
+laws
+    The paper's laws fitted: Haff's law, slope of ``<R^2>`` vs ``ln t``, local
+    exponents with bootstrap, the velocity correlation's decay, the full TAMSD.
+resampling
+    Errors from replicas: mean and SE, delete-one jackknife, Student-t levels.
 hcs
     Homogeneous-cooling-state monitor (long-wavelength kinetic energy and
     density structure factor at ``k = 2 pi / L``).
@@ -19,6 +24,24 @@ Error convention: per-replica particle averages; SE over replicas when
 ``R >= 2``, over particles when ``R == 1`` (see :mod:`.observables`).
 """
 
+from .fitting import FitResult, fit_curve, fit_log_law, fit_power_law, weighted_linear_fit
+from .hcs import (
+    HcsIndicator,
+    first_exceedance,
+    hcs_breakdown_time,
+    hcs_indicator,
+    long_wavelength_energy_ratio,
+    structure_factor_kmin,
+)
+from .laws import (
+    BootstrapExponent,
+    fit_haff,
+    fit_tamsd_model,
+    fit_velocity_decay,
+    local_exponent,
+    log_msd_slope,
+    tamsd_exponent,
+)
 from .observables import (
     Estimate,
     kinetic_energy_per_particle,
@@ -29,6 +52,7 @@ from .observables import (
     temperature,
     velocity_correlation,
 )
+from .resampling import jackknife, mean_sem, sigma_level, slope_jackknife, student_t_levels, t_quantile
 from .tamsd import (
     TamsdResult,
     aging,
@@ -38,30 +62,6 @@ from .tamsd import (
     log_spaced_steps,
     tamsd,
 )
-from .fits import (
-    BootstrapExponent,
-    FitResult,
-    fit_curve,
-    fit_tamsd_model,
-    fit_velocity_decay,
-    fit_haff,
-    fit_log_law,
-    fit_power_law,
-    haff_temperature,
-    jackknife,
-    local_exponent,
-    log_msd_slope,
-    tamsd_exponent,
-    weighted_linear_fit,
-)
-from .hcs import (
-    HcsIndicator,
-    first_exceedance,
-    hcs_breakdown_time,
-    hcs_indicator,
-    long_wavelength_energy_ratio,
-    structure_factor_kmin,
-)
 
 __all__ = [
     # observables
@@ -70,10 +70,13 @@ __all__ = [
     # tamsd
     "TamsdResult", "aging", "amplitude_scatter", "eb_parameter", "ergodicity_breaking",
     "log_spaced_steps", "tamsd",
-    # fits
-    "BootstrapExponent", "FitResult", "fit_curve", "fit_tamsd_model", "fit_velocity_decay", "fit_haff", "fit_log_law", "fit_power_law",
-    "haff_temperature", "jackknife", "local_exponent", "log_msd_slope", "tamsd_exponent",
-    "weighted_linear_fit",
+    # fitting (generic)
+    "FitResult", "fit_curve", "fit_log_law", "fit_power_law", "weighted_linear_fit",
+    # laws (the paper's fits)
+    "BootstrapExponent", "fit_haff", "fit_tamsd_model", "fit_velocity_decay", "local_exponent",
+    "log_msd_slope", "tamsd_exponent",
+    # resampling (errors from replicas)
+    "jackknife", "mean_sem", "sigma_level", "slope_jackknife", "student_t_levels", "t_quantile",
     # hcs
     "HcsIndicator", "first_exceedance", "hcs_breakdown_time", "hcs_indicator",
     "long_wavelength_energy_ratio", "structure_factor_kmin",

@@ -43,6 +43,8 @@ from typing import Sequence
 
 import numpy as np
 
+from .resampling import mean_sem
+
 __all__ = [
     "Estimate",
     "mean_and_sem",
@@ -112,11 +114,11 @@ def mean_and_sem(per_replica_mean, per_replica_m2, n_particles: int):
     """
     per_replica_mean = np.asarray(per_replica_mean, dtype=float)
     n_rep = per_replica_mean.shape[0]
-    mean = per_replica_mean.mean(axis=0)
     if n_rep >= 2:
-        sem = per_replica_mean.std(axis=0, ddof=1) / np.sqrt(n_rep)
+        mean, sem = mean_sem(per_replica_mean, skip_nan=False)
         method = "replicas"
     else:
+        mean = per_replica_mean.mean(axis=0)
         if n_particles < 2:
             sem = np.full_like(mean, np.nan)
         else:

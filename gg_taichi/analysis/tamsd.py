@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .observables import Estimate
+from .resampling import mean_sem
 
 __all__ = [
     "TamsdResult",
@@ -390,8 +391,7 @@ def tamsd(
 
     per_rep_mean = np.stack([m.mean for m in per_rep_mom])
     if n_rep >= 2:
-        mean = per_rep_mean.mean(axis=0)
-        sem = per_rep_mean.std(axis=0, ddof=1) / np.sqrt(n_rep)
+        mean, sem = mean_sem(per_rep_mean, skip_nan=False)
         method = "replicas"
     else:
         mean = per_rep_mean[0]

@@ -6,9 +6,7 @@ along a ``run`` dimension.  A dataset that exists with the same spec hash and
 code version is reused unless ``force``.
 """
 
-import math
 import os
-import sys
 import time
 from pathlib import Path
 

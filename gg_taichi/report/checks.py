@@ -16,11 +16,21 @@ import math
 
 import numpy as np
 
-from .common import (Check, agree, decide, finite_times, hypot3, is_elastic, is_viscoelastic, kinetic, level_text,
-                     mean_sem, not_applicable, remedy_text, replicas_until, scene, sigma_level, slope_jackknife, t_quantile,
-                     visco, with_note)
-from .homogeneity import check_hcs, homogeneity
-from .io import is_study
+from ..analysis import fit_haff, fit_log_law, fit_power_law, fit_tamsd_model, fit_velocity_decay, log_msd_slope
+from ..analysis.resampling import mean_sem, sigma_level, slope_jackknife, t_quantile
+from ..theory import tamsd as theory_tamsd
+from .common import (
+    Check,
+    agree,
+    decide,
+    finite_times,
+    hypot3,
+    level_text,
+    not_applicable,
+    remedy_text,
+    replicas_until,
+    with_note,
+)
 
 HAFF_MODEL_ACCURACY = 0.03   # Enskog chi + first Sonine order at low density (measured 1.7 % at phi = 0.065)
 EXPONENT_ACCURACY = 0.1      # finite-window curvature of the local exponents (issue 4 acceptance)
@@ -39,7 +49,6 @@ def haff_window(ds, kp, hom):
 
 
 def check_haff(ds, spec, kp, hom) -> Check:
-    from ..analysis import fit_haff
 
     if kp is None:
         return not_applicable("haff-law", "Haff's law is for constant eps < 1")
@@ -69,7 +78,6 @@ def local_tau0(t, T, T0):
 
 def check_haff_local(ds, spec, kp, hom) -> Check:
     """Deep cooling: tau0 of every pair of consecutive samples within 5 % of the fitted tau0."""
-    from ..analysis import fit_haff
 
     name = "haff-local-tau0"
     if kp is None:
@@ -120,7 +128,6 @@ def check_haff_local(ds, spec, kp, hom) -> Check:
 # ------------------------------------------------------------------ velocity correlations, log MSD
 def supported_tau_v(ds, kp):
     """(candidate name, beta fit) that the velocity correlations (Eq. 5) support, or (None, None)."""
-    from ..analysis import fit_velocity_decay
 
     if kp is None or "velocity" not in ds:
         return None, None
@@ -168,7 +175,6 @@ def check_tau_v(ds, spec, kp, hom) -> Check:
 
 
 def check_log_msd(ds, spec, kp, hom) -> Check:
-    from ..analysis import fit_log_law, fit_power_law, log_msd_slope
 
     if kp is None:
         return not_applicable("log-msd", "the logarithmic MSD is for constant eps < 1")
@@ -252,8 +258,6 @@ def check_tamsd_delta_over_t(ds, spec, kp, hom) -> list[Check]:
 
 
 def check_tamsd_full(ds, spec, kp, hom) -> Check:
-    from ..analysis import fit_tamsd_model
-    from ..theory import tamsd as theory_tamsd
 
     if kp is None or "tamsd" not in ds:
         return not_applicable("tamsd-full-fit", "needs constant eps < 1 and a TAMSD")
@@ -415,47 +419,3 @@ def check_ergodicity(ds, spec, hom) -> Check:
                  reason=with_note(f"eps < 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} differs from <R^2(Delta)> "
                                   f"by more than {level_text(len(R2))} + 2 % (interpolation of <R^2> on the log grid)",
                                   note))
-
-
-# ------------------------------------------------------------------ dispatch
-#: fewer particles than this are not a gas that kinetic theory describes (tiny hard cases)
-MIN_GAS_PARTICLES = 100
-
-
-def edmd_checks(ds, spec, hom=None) -> list[Check]:
-    """Every check of an EDMD dataset; ``hom`` the HCS monitor if already computed."""
-    from .stability import stability_checks
-
-    kp, vp = kinetic(spec), visco(spec)
-    hom = hom if hom is not None else homogeneity(ds, spec)
-    checks = stability_checks(ds, spec)
-    checks.append(check_hcs(hom, spec))
-    if is_viscoelastic(spec):
-        checks.append(check_visco_cooling(ds, spec, vp, hom))
-        checks += check_visco_bounds(ds, spec, vp, hom)
-    elif not is_elastic(spec):  # the elastic control asks only for ergodicity (and its invariants)
-        checks += [check_haff(ds, spec, kp, hom), check_haff_local(ds, spec, kp, hom),
-                   check_tau_v(ds, spec, kp, hom), check_log_msd(ds, spec, kp, hom)]
-        checks += check_tamsd_delta_over_t(ds, spec, kp, hom)
-        checks.append(check_tamsd_full(ds, spec, kp, hom))
-    checks.append(check_ergodicity(ds, spec, hom))
-    N = spec.system.n_particles
-    if N < MIN_GAS_PARTICLES:  # Haff, the MSD laws and the HCS are a gas's: 1 or 2 spheres only collide
-        n_stab = len(stability_checks(ds, spec))
-        checks[n_stab:] = [not_applicable(c.name, f"kinetic theory is for a gas of many particles (N = {N} < "
-                                                  f"{MIN_GAS_PARTICLES}); only the invariants are checked")
-                           for c in checks[n_stab:]]
-    return checks
-
-
-def run_checks(ds) -> list[Check]:
-    """Every check of one dataset (a study dataset gets the study checks)."""
-    from .compare import check_sbm_theory
-    from .speed import study_checks
-
-    if is_study(ds):
-        return study_checks(ds)
-    spec = scene(ds)
-    if spec.model == "sbm":
-        return check_sbm_theory(ds, spec)
-    return edmd_checks(ds, spec)

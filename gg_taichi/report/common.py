@@ -5,7 +5,7 @@ A :class:`Check` is one verdict of the report (and one row of its JSON):
 the data, ``tolerance`` the allowed deviation and ``reason`` how both were
 obtained and why the tolerance is what it is.  Tolerances are built from the
 measured uncertainties (the 3-sigma level: a Student-t quantile for errors estimated
-from R replicas, see :func:`sigma_level`) plus, where a formula is itself approximate,
+from R replicas, see :func:`gg_taichi.analysis.resampling.sigma_level`) plus, where a formula is itself approximate,
 its stated accuracy -- never from constants chosen to make a verdict pass.
 """
 
@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import specs as specs_mod
+from ..analysis.resampling import sigma_level, student_t_levels
+from ..theory import collision_time, kinetic_parameters, viscoelastic_tau0
 
 #: a check's verdicts; "inconclusive": the data are valid but too few replicas or samples to decide
 VERDICTS = ("pass", "fail", "inconclusive", "not applicable")
@@ -73,7 +75,6 @@ def is_viscoelastic(spec) -> bool:
 
 def kinetic(spec):
     """Kinetic-theory numbers (tau_c, tau0 with a2, tau_v candidates, D0) for constant eps < 1."""
-    from ..theory import kinetic_parameters
 
     if not is_constant_cooling(spec):
         return None
@@ -93,7 +94,6 @@ class ViscoParameters:
 
 
 def visco(spec):
-    from ..theory import collision_time, viscoelastic_tau0
 
     if not is_viscoelastic(spec):
         return None
@@ -104,62 +104,6 @@ def visco(spec):
     return ViscoParameters(tau_c, tau0, tau_v, T0 * tau_v / s.mass)
 
 
-def mean_sem(rows):
-    """Mean and standard error over the first axis (replicas); SE NaN for one replica."""
-    rows = np.asarray(rows, dtype=float)
-    mean = np.nanmean(rows, axis=0)
-    n = np.sum(np.isfinite(rows), axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        sem = np.nanstd(rows, axis=0, ddof=1) / np.sqrt(n) if rows.shape[0] > 1 else np.full_like(mean, np.nan)
-    return mean, sem
-
-
-def slope_jackknife(x, per_replica, mask):
-    """Slope of ln y against ln x of the replica mean over ``mask``, delete-one jackknife error."""
-    lx = np.log(x[mask])
-
-    def slope(rows):
-        return np.polyfit(lx, np.log(rows.mean(0)[mask]), 1)[0]
-
-    full = float(slope(per_replica))
-    R = per_replica.shape[0]
-    if R < 2:
-        return full, float("nan")
-    loo = np.array([slope(np.delete(per_replica, k, axis=0)) for k in range(R)])
-    return full, float(np.sqrt((R - 1) / R * ((loo - loo.mean()) ** 2).sum()))
-
-
-def sigma_level(replicas=None) -> float:
-    """The multiple of a standard error that covers 99.73 % (the "3 sigma" level).
-
-    An error estimated from R replicas (standard error, jackknife) has R - 1 degrees of freedom, so the
-    level is the Student-t quantile (9.2 for R = 4, 3.1 for R = 64); 3 for errors of other origin.
-    """
-    if replicas is None or replicas < 2:
-        return 3.0
-    return t_quantile(1 - 0.0027 / 2, replicas - 1)
-
-
-def t_quantile(q: float, dof: int) -> float:
-    """Student-t quantile (scipy.stats.t.ppf, through scipy.special: a report need not import scipy.stats)."""
-    from scipy.special import stdtrit
-
-    return float(stdtrit(dof, q))
-
-
-def _levels(replicas, face: float, n_tests: int):
-    """(face-value level, Student-t level) of the same two-sided coverage as ``face`` sigma of a normal,
-    shared (Bonferroni) over ``n_tests``; equal when the error has no replica spread behind it."""
-    from scipy.special import ndtr, ndtri
-
-    p = (0.0027 if face == 3.0 else 2 * float(ndtr(-face))) / n_tests  # 0.27 %: sigma_level's
-    k_face = face if n_tests == 1 else float(-ndtri(p / 2))
-    if replicas is None or replicas < 2:
-        return k_face, k_face
-    return k_face, t_quantile(1 - p / 2, replicas - 1)
-
-
-#: no remedy is looked for beyond this ensemble size
 MAX_REPLICAS_ADVISED = 4096
 
 
@@ -176,7 +120,7 @@ def decide(passes, replicas=None, *, face: float = 3.0, n_tests: int = 1) -> tup
 
     Returns (verdict, note); the note is empty unless inconclusive.
     """
-    k_face, k_t = _levels(replicas, face, n_tests)
+    k_face, k_t = student_t_levels(replicas, face, n_tests)
     at_face, at_t = bool(passes(k_face)), bool(passes(k_t))
     if at_face == at_t:
         return verdict(at_face), ""
@@ -193,7 +137,7 @@ def replicas_until(condition, replicas, *, face: float = 3.0, n_tests: int = 1):
         return None
     for r in range(replicas + 1, MAX_REPLICAS_ADVISED + 1):
         shrink = math.sqrt(replicas / r)
-        kf, kt = _levels(r, face, n_tests)
+        kf, kt = student_t_levels(r, face, n_tests)
         if condition(kf * shrink, kt * shrink):
             return r
     return None
@@ -208,7 +152,7 @@ def agree(deviation, err, model=0.0, replicas=None, *, face: float = 3.0, n_test
     :func:`decide`: (verdict, tolerance at the Student-t level, note)."""
     e = 0.0 if err is None or not math.isfinite(err) else err
     v, note = decide(lambda k: abs(deviation) <= math.hypot(k * e, model), replicas, face=face, n_tests=n_tests)
-    return v, math.hypot(_levels(replicas, face, n_tests)[1] * e, model), note
+    return v, math.hypot(student_t_levels(replicas, face, n_tests)[1] * e, model), note
 
 
 def with_note(reason: str, note: str) -> str:

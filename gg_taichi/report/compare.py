@@ -13,7 +13,10 @@ import math
 
 import numpy as np
 
-from .common import Check, agree, finite_times, hypot3, level_text, not_applicable, scene, with_note
+from ..sbm.law import law_from_spec
+from ..theory import msd, sbm_msd, sbm_tamsd, sbm_velocity_variance, tamsd
+from .checks import supported_tau_v
+from .common import Check, agree, finite_times, hypot3, kinetic, level_text, not_applicable, scene, with_note
 
 SCENE_ACCURACY = 0.03  # kinetic theory of D(t) = T tau_v / m: Enskog chi and first Sonine order (haff-law)
 
@@ -24,10 +27,8 @@ def _student(R) -> str:
 
 def check_sbm_theory(ds, spec) -> list[Check]:
     """An SBM dataset against its exact theory: <R^2> and <v^2> at the last time, the TAMSD."""
-    from .. import sbm as sbm_mod
-    from ..theory import sbm_msd, sbm_tamsd, sbm_velocity_variance
 
-    law = sbm_mod.law_from_spec(spec.sbm)
+    law = law_from_spec(spec.sbm)
     t = ds.time.values
     out = []
     for name, var, th in (("sbm-msd", ds.msd, sbm_msd),
@@ -86,13 +87,9 @@ def _ratio(a_rows, b_rows):
 
 
 def check_sbm_vs_edmd(edmd, sbm_ds) -> list[Check]:
-    from .. import sbm as sbm_mod
-    from ..theory import msd, sbm_msd, sbm_tamsd, tamsd
-    from .checks import supported_tau_v
-    from .common import kinetic
 
     e_spec, s_spec = scene(edmd), scene(sbm_ds)
-    law = sbm_mod.law_from_spec(s_spec.sbm)
+    law = law_from_spec(s_spec.sbm)
     kp = kinetic(e_spec)
     supported, _ = supported_tau_v(edmd, kp) if kp is not None else (None, None)
     tv_note = ""

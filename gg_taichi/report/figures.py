@@ -13,65 +13,28 @@ invariants of hard cases; SBM datasets against their exact theory; EDMD against
 SBM on the same scene.
 """
 
-import base64
-import io
 import math
 
 import numpy as np
 
-from .common import finite_times, kinetic, mean_sem, scene, visco
-
-DPI = 100
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def new_figure(*args, **kwargs):
-    return _plt().subplots(*args, **kwargs)
-
-
-def _theory_on_top(fig) -> None:
-    """Lines without markers (the theory) above the data points and their error bars."""
-    for ax in fig.get_axes():
-        for line in ax.get_lines():
-            if line.get_marker() in ("None", "", None, " ") and line.get_linestyle() not in ("None", "", " "):
-                line.set_zorder(4)
-
-
-def _light_log_ticks(fig) -> None:
-    """No minor ticks on log axes spanning more than 3 decades: they are most of matplotlib's drawing time
-    (a Tick and its labels each) and unreadable that dense; the decades keep their labelled major ticks."""
-    from matplotlib import ticker
-
-    for ax in fig.get_axes():
-        for axis, lim in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
-            lo, hi = sorted(lim)
-            if axis.get_scale() == "log" and lo > 0 and math.log10(hi / lo) > 3:
-                axis.set_minor_locator(ticker.NullLocator())
-
-
-def png(fig) -> str:
-    _theory_on_top(fig)
-    _light_log_ticks(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
-    _plt().close(fig)
-    return base64.b64encode(buf.getvalue()).decode("ascii")
-
-
-def _errorbar(ax, x, rows, fmt="o", **kw):
-    mean, sem = mean_sem(rows)
-    ok = np.isfinite(mean) & (x > 0)
-    ax.errorbar(x[ok], mean[ok], None if not np.isfinite(sem[ok]).any() else np.nan_to_num(sem[ok]),
-                fmt=fmt, ms=3, capsize=0, **kw)
-    return mean, sem
+from .. import theory
+from ..analysis import velocity_correlation
+from ..analysis.resampling import mean_sem
+from ..sbm.law import law_from_spec
+from ..theory import (
+    carnahan_starling_z,
+    collision_time,
+    sbm_msd,
+    sbm_tamsd,
+    sbm_velocity_variance,
+    tamsd,
+    volume_fraction,
+)
+from .checks import visco_crossover_lag
+from .common import finite_times, is_elastic, scene
+from .homogeneity import THRESHOLD
+from .plotting import errorbar, new_figure, png, pyplot
+from .summary import reading
 
 
 # ------------------------------------------------------------------ temperature
@@ -80,7 +43,6 @@ def _check_sentence(checks, name) -> str:
     c = (checks or {}).get(name)
     if c is None:
         return ""
-    from .summary import reading
 
     return f" The {name} check: {reading(c)}"
 
@@ -100,15 +62,13 @@ def _residual_text(t, rel, err, law_name) -> str:
 
 
 def fig_temperature(ds, spec, kp, vp, checks=None):
-    from .. import theory
-
-    plt = _plt()
+    plt = pyplot()
     k = finite_times(ds) + 1
     t = ds.time.values[1:k]
     T = ds.temperature.values[:, 1:k]
     T0 = spec.initial.temperature
     fig, (a, b) = plt.subplots(2, 1, figsize=(6.4, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
-    Tm, Te = _errorbar(a, t, T, label="EDMD (bars: 1 SE over replicas)")
+    Tm, Te = errorbar(a, t, T, label="EDMD (bars: 1 SE over replicas)")
     law, tau0 = None, None
     if kp is not None:
         tau0, law = kp.tau0, theory.haff_temperature(t, T0, kp.tau0)
@@ -146,7 +106,7 @@ def fig_temperature(ds, spec, kp, vp, checks=None):
 # ------------------------------------------------------------------ Fig. 2 / Fig. 3 top
 def _msd_axes(ax, ds, k):
     t = ds.time.values[1:k]
-    _errorbar(ax, t, ds.msd.values[:, 1:k], fmt="o", color="tab:blue", label=r"$\langle R^2(t)\rangle$ EDMD")
+    errorbar(ax, t, ds.msd.values[:, 1:k], fmt="o", color="tab:blue", label=r"$\langle R^2(t)\rangle$ EDMD")
     if "tamsd" in ds:
         lags, t_len = ds.lag.values, float(ds.length.values[-1])
         y, e = ds.tamsd.values[-1], ds.tamsd_sem.values[-1]
@@ -157,8 +117,6 @@ def _msd_axes(ax, ds, k):
 
 
 def fig2_top(ds, spec, kp):
-    from .. import theory
-
     fig, ax = new_figure(figsize=(6.6, 4.8))
     k = finite_times(ds) + 1
     t = _msd_axes(ax, ds, k)
@@ -185,8 +143,6 @@ def fig2_top(ds, spec, kp):
 
 
 def fig3_top(ds, spec, vp):
-    from .. import theory
-
     fig, ax = new_figure(figsize=(6.6, 4.8))
     k = finite_times(ds) + 1
     t = _msd_axes(ax, ds, k)
@@ -197,7 +153,6 @@ def fig3_top(ds, spec, vp):
     ax.plot(tl, theory.viscoelastic_msd_long_time(tl, vp.tau0, vp.D0), "r:", lw=1.5,
             label=r"$t^{1/6}$: $36D_0\tau_0^{5/6}t^{1/6}$")
     if "tamsd" in ds:
-        from .checks import visco_crossover_lag
 
         lags, t_len = ds.lag.values, float(ds.length.values[-1])
         y = ds.tamsd.values[-1]
@@ -220,7 +175,6 @@ def fig3_top(ds, spec, vp):
 
 def fig_msd_elastic(ds, spec):
     """eps = 1 (ergodic control): ballistic t^2, then diffusive 6 D t; <delta^2> on top of <R^2>."""
-    from ..theory import collision_time
 
     fig, ax = new_figure(figsize=(6.6, 4.8))
     k = finite_times(ds) + 1
@@ -249,8 +203,6 @@ def _aging_lines(ax, ds):
 
 
 def fig2_bottom(ds, spec, kp):
-    from .. import theory
-
     fig, ax = new_figure(figsize=(6.6, 4.6))
     picks = _aging_lines(ax, ds)
     lengths, lags = ds.length.values, ds.lag.values
@@ -300,11 +252,9 @@ def fig3_bottom(ds, spec, vp):
 
 # ------------------------------------------------------------------ Fig. S1
 def fig_s1(ds, spec, kp, vp):
-    from .. import theory
-
     fig, ax = new_figure(figsize=(6.6, 4.6))
     lags, lengths = ds.lag.values, ds.length.values
-    colors = _plt().rcParams["axes.prop_cycle"].by_key()["color"]
+    colors = pyplot().rcParams["axes.prop_cycle"].by_key()["color"]
     for n, i in enumerate(sorted({len(lengths) - 1, len(lengths) // 2, (3 * len(lengths)) // 4})):
         t_len = float(lengths[i])
         y, e = ds.tamsd.values[i], ds.tamsd_sem.values[i]
@@ -339,9 +289,6 @@ def fig_s1(ds, spec, kp, vp):
 
 # ------------------------------------------------------------------ velocity correlations
 def fig_velocity(ds, spec, kp, vp, checks=None):
-    from .. import theory
-    from ..analysis import velocity_correlation
-
     k = finite_times(ds) + 1
     t = ds.time.values[:k]
     est = velocity_correlation(ds.velocity.values[:, :k], 0, normalize=True)
@@ -390,8 +337,6 @@ def fig_eb(ds):
 
 # ------------------------------------------------------------------ HCS monitor
 def fig_hcs(hom):
-    from .homogeneity import THRESHOLD
-
     fig, ax = new_figure(figsize=(6.4, 4.0))
     t = hom.time
     ok = t > 0
@@ -412,9 +357,6 @@ def fig_hcs(hom):
 
 # ------------------------------------------------------------------ stability invariants
 def fig_stability(ds, spec):
-    from .common import is_elastic
-    from ..theory.kinetic import carnahan_starling_z
-
     # a variable without one finite value (min_gap of N = 1) has nothing to draw on a log axis
     panels = [v for v in ("min_gap", "momentum", "compressibility") if v in ds and np.isfinite(ds[v].values).any()]
     if not panels:
@@ -434,7 +376,6 @@ def fig_stability(ds, spec):
         elif v == "momentum":
             ax.set(ylabel=r"$|\sum_i v_i|/(N\sqrt{T/m})$ [1]", xscale="log", yscale="log")
         else:
-            from ..theory import volume_fraction
 
             s = spec.system
             phi = float(volume_fraction(s.n_particles, s.box_length, s.radius))
@@ -451,21 +392,18 @@ def fig_stability(ds, spec):
 
 # ------------------------------------------------------------------ SBM datasets
 def fig_sbm(ds, spec, checks=None):
-    from .. import sbm as sbm_mod
-    from ..theory import sbm_msd, sbm_tamsd, sbm_velocity_variance
-
-    law = sbm_mod.law_from_spec(spec.sbm)
+    law = law_from_spec(spec.sbm)
     t = ds.time.values[1:]
     fig, ((a, b), (ra, rb)) = new_figure(2, 2, figsize=(11, 6), sharex="col",
                                          gridspec_kw={"height_ratios": [3, 1.2]})
     pts = dict(mfc="none", alpha=0.7)  # hollow markers: the theory line stays visible under them
     v_th = sbm_velocity_variance(t, law.tau0, law.tau_v0, law.D0, alpha=law.alpha)
-    vm, ve = _errorbar(a, t, ds.temperature.values[:, 1:], label="SBM walkers", **pts)
+    vm, ve = errorbar(a, t, ds.temperature.values[:, 1:], label="SBM walkers", **pts)
     a.plot(t, v_th, "r-", lw=1.5, label="exact theory")
     a.set(xscale="log", yscale="log", ylabel=r"$\langle v_x^2\rangle$ [length$^2$/time$^2$]")
     a.legend(fontsize=7)
     r_th = sbm_msd(t, law.tau0, law.tau_v0, law.D0, alpha=law.alpha)
-    rm, re_ = _errorbar(b, t, ds.msd.values[:, 1:], label=r"$\langle R^2\rangle$ SBM", **pts)
+    rm, re_ = errorbar(b, t, ds.msd.values[:, 1:], label=r"$\langle R^2\rangle$ SBM", **pts)
     b.plot(t, r_th, "r-", lw=1.5, label="exact theory")
     if "tamsd" in ds:
         lags, t_len = ds.lag.values, float(ds.length.values[-1])
@@ -491,15 +429,12 @@ def fig_sbm(ds, spec, checks=None):
 
 # ------------------------------------------------------------------ EDMD against SBM
 def fig_sbm_vs_edmd(edmd, sbm_ds, names):
-    from .. import sbm as sbm_mod
-    from ..theory import sbm_tamsd, tamsd
-
-    law = sbm_mod.law_from_spec(scene(sbm_ds).sbm)
+    law = law_from_spec(scene(sbm_ds).sbm)
     fig, ax = new_figure(figsize=(6.8, 4.8))
     k = finite_times(edmd) + 1
-    _errorbar(ax, edmd.time.values[1:k], edmd.msd.values[:, 1:k], fmt="o", color="tab:blue",
+    errorbar(ax, edmd.time.values[1:k], edmd.msd.values[:, 1:k], fmt="o", color="tab:blue",
               label=rf"$\langle R^2\rangle$ EDMD ({names[0]})")
-    _errorbar(ax, sbm_ds.time.values[1:], sbm_ds.msd.values[:, 1:], fmt="x", color="tab:orange",
+    errorbar(ax, sbm_ds.time.values[1:], sbm_ds.msd.values[:, 1:], fmt="x", color="tab:orange",
               label=rf"$\langle R^2\rangle$ SBM ({names[1]})")
     for ds, fmt, c, who in ((edmd, "s", "k", "EDMD"), (sbm_ds, "^", "tab:red", "SBM")):
         if "tamsd" in ds:
@@ -514,101 +449,3 @@ def fig_sbm_vs_edmd(edmd, sbm_ds, names):
     return ("EDMD against SBM on the same scene (the SBM's D(t), tau_v(t) from the scene's kinetic theory): the "
             "ensemble MSDs should coincide; the time-averaged MSDs differ by the gas's ballistic term Xi < 0 "
             "(dashed against dotted).", png(fig))
-
-
-# ------------------------------------------------------------------ dispatch
-def figures(ds, hom=None, checks=None) -> list[tuple[str, str]]:
-    """(caption, base64 PNG) pairs of one dataset; ``checks`` (the dataset's, if computed) let the captions
-    say what was measured instead of what should be seen."""
-    return render(figure_plan(ds, hom, checks), ds)
-
-
-def figure_plan(ds, hom=None, checks=None) -> list:
-    """The figures of one dataset as calls still to make (each returns (caption, base64 PNG))."""
-    from functools import partial as call
-
-    checks = {c.name: c for c in checks} if checks else {}
-    from .io import is_study
-
-    if is_study(ds):
-        from .speed import study_figures
-
-        return [lambda: study_figures(ds)]  # one call, several figures
-    spec = scene(ds)
-    if spec.model == "sbm":
-        return [call(fig_sbm, ds, spec, checks)]
-    kp, vp = kinetic(spec), visco(spec)
-    out = [call(fig_temperature, ds, spec, kp, vp, checks)]
-    has_tamsd = "tamsd" in ds
-    if kp is not None:
-        out.append(call(fig2_top, ds, spec, kp))
-        if has_tamsd:
-            out += [call(fig2_bottom, ds, spec, kp), call(fig_s1, ds, spec, kp, None)]
-    elif vp is not None:
-        out.append(call(fig3_top, ds, spec, vp))
-        if has_tamsd:
-            out += [call(fig3_bottom, ds, spec, vp), call(fig_s1, ds, spec, None, vp)]
-    else:
-        out.append(call(fig_msd_elastic, ds, spec))
-    if "velocity" in ds:
-        out.append(call(fig_velocity, ds, spec, kp, vp, checks))
-    if has_tamsd and "tamsd_eb" in ds:
-        out.append(call(fig_eb, ds))
-    if hom is not None and hom.measured:
-        out.append(call(fig_hcs, hom))
-    out.append(call(fig_stability, ds, spec))  # None when the dataset has no invariants
-    return out
-
-
-#: variables larger than this stay on disk when the figures are drawn in workers (none of them draws one)
-FIGURE_DATA_MAX_BYTES = 256 << 20
-
-#: the figure calls a forked worker runs (set just before the pool forks; children inherit it)
-_PLAN: list = []
-
-
-def _draw(i):
-    return _PLAN[i]()
-
-
-def _workers(n_figures: int) -> int:
-    """Processes to draw with: matplotlib's drawing is most of a report's time and each figure is independent.
-    Forked workers only where forking is safe: never in a process that runs Taichi (its runtime threads), and
-    not when GG_TAICHI_REPORT_WORKERS=1 or the machine has one core."""
-    import os
-    import sys
-
-    if "taichi" in sys.modules or n_figures < 3 or not hasattr(os, "fork"):
-        return 1
-    want = os.environ.get("GG_TAICHI_REPORT_WORKERS")
-    return max(1, min(int(want) if want else (os.cpu_count() or 1), n_figures))
-
-
-def render(plan, ds=None) -> list[tuple[str, str]]:
-    """Make the calls of ``plan`` (in order, the same PNG bytes however they are drawn), in forked workers
-    when :func:`_workers` allows; ``ds``'s variables are read into memory first, so that no child reads the
-    file behind it."""
-    global _PLAN
-    n = _workers(len(plan))
-    if n > 1:
-        if ds is not None:  # the children must not read the parent's open netCDF file: figures' data in memory
-            for var in ds.variables.values():
-                if var.nbytes <= FIGURE_DATA_MAX_BYTES:
-                    var.load()  # in place (uniform-grid positions, which no figure draws, stay on disk)
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        _PLAN = plan
-        try:
-            with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork")) as pool:
-                results = list(pool.map(_draw, range(len(plan))))
-        finally:
-            _PLAN = []
-    else:
-        results = [f() for f in plan]
-    out = []
-    for r in results:
-        if r is None:
-            continue
-        out += r if isinstance(r, list) else [r]
-    return out

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..analysis import hcs_breakdown_time, hcs_indicator
 from .common import Check, not_applicable
 
 THRESHOLD = 3.0     # indicator level of a breakdown (analysis.hcs: false alarm ~2e-5 / 6e-3 per sample)
@@ -42,7 +43,6 @@ class Homogeneity:
 
 
 def homogeneity(ds, spec) -> Homogeneity:
-    from ..analysis import hcs_breakdown_time, hcs_indicator
 
     t = ds.time.values
     if spec.model != "edmd" or "position" not in ds or "velocity" not in ds:

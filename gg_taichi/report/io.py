@@ -18,7 +18,7 @@ import json
 from pathlib import Path
 
 from ..files import atomic_write
-from .common import ReportError
+from .common import ReportError, scene
 
 
 def sha256(path) -> str:
@@ -58,7 +58,6 @@ def load(path):
         return ds
     if "spec" not in ds.attrs or "temperature" not in ds:
         raise ReportError(f"{p}: not a gg_taichi dataset (no spec attribute); give a file written by gg-taichi run")
-    from .common import scene
 
     try:
         scene(ds)

@@ -16,9 +16,15 @@ from dataclasses import asdict
 from pathlib import Path
 
 from ..files import GENERATOR, check_outputs
-from .checks import edmd_checks, run_checks
 from .common import scene
+from .compare import check_sbm_vs_edmd, pairs
+from .dispatch import edmd_checks, figures, run_checks
+from .figures import fig_sbm_vs_edmd
+from .homogeneity import homogeneity
 from .io import atomic_write, expand_sweeps, is_bench_json, is_study, load, load_bench, sha256, update_index
+from .speed import bench_figures, bench_table
+from .stability import expects_stop
+from .summary import cost_line, reading, scene_line
 
 STABILITY = {"run-completed", "collapse-detected", "no-overlap", "momentum-conserved", "energy-conserved",
              "pressure-carnahan-starling", "hcs-homogeneous"}
@@ -102,8 +108,6 @@ def _provenance_html(prov, ds) -> str:
 
 
 def _dataset_section(ds, name, path):
-    from .figures import figures
-    from .homogeneity import homogeneity
 
     hom = None
     if is_study(ds):
@@ -135,7 +139,6 @@ def _dataset_section(ds, name, path):
 
 def _summary_html(ds, checks) -> str:
     """The scene, the cost and a plain reading of every decided (or undecided) check, above the tables."""
-    from .summary import cost_line, reading, scene_line
 
     v = dataset_verdict(ds, checks)
     lines = []
@@ -151,8 +154,6 @@ def _summary_html(ds, checks) -> str:
 
 
 def _pair_sections(datasets, names):
-    from .compare import check_sbm_vs_edmd, pairs
-    from .figures import fig_sbm_vs_edmd
 
     out, results = [], []
     for i, j in pairs(datasets, names):
@@ -166,7 +167,6 @@ def _pair_sections(datasets, names):
 
 
 def _bench_section(doc, path):
-    from .speed import bench_figures, bench_table
 
     head, rows = bench_table(doc)
     table = ("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr>"
@@ -202,7 +202,6 @@ def dataset_verdict(ds, checks) -> str:
     v = worst(c.verdict for c in checks)
     if v == "fail" or is_study(ds) or str(ds.attrs.get("complete", "true")).lower() != "false":
         return v
-    from .stability import expects_stop
 
     declared = expects_stop(scene(ds)) and any(c.name == "collapse-detected" and c.verdict == "pass"
                                                for c in checks)

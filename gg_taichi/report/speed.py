@@ -15,7 +15,7 @@ against N, and the SBM particle-steps per second.
 
 import numpy as np
 
-from .common import Check, not_applicable, verdict
+from .common import Check, not_applicable, scene, verdict
 from .figures import new_figure, png
 
 
@@ -69,7 +69,6 @@ def default_mask(ds) -> np.ndarray | None:
             k, _, v = part.partition("=")
             spec[k.strip()] = v.strip()
     elif ds.attrs.get("study") == "sbm-speed-error" and "spec" in ds.attrs:
-        from .common import scene
 
         sbm = scene(ds).sbm
         spec = {"integrator": sbm.integrator, "dt": str(sbm.dt if sbm.dt is not None else float("inf"))}

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from ..theory import volume_fraction
 from ..theory.kinetic import carnahan_starling_z
 from .common import Check, agree, finite_times, is_elastic, level_text, not_applicable, verdict, with_note
 
@@ -123,7 +124,6 @@ def check_energy(ds, spec) -> Check:
 
 
 def check_pressure(ds, spec) -> Check:
-    from ..theory import volume_fraction
 
     name = "pressure-carnahan-starling"
     if "compressibility" not in ds:

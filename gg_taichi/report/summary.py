@@ -11,6 +11,8 @@ The statistical detail stays in the checks table's "why" column.
 
 import math
 
+from ..theory import volume_fraction
+
 #: check name -> what a pass means, in words (the subject is the dataset's gas or walkers)
 CLAIMS = {
     "run-completed": "ran to t_end",
@@ -117,7 +119,6 @@ def scene_line(spec, ds) -> str:
         s = spec.sbm
         steps = f"dt = {_g(s.dt)}" if getattr(s, "dt", None) is not None else "steps on the output grid"
         return f"SBM: {s.n_particles} walkers, law {s.law}, integrator {s.integrator} ({steps}); {run}"
-    from ..theory import volume_fraction
 
     sy, r = spec.system, spec.restitution
     phi = float(volume_fraction(sy.n_particles, sy.box_length, sy.radius))

@@ -1,0 +1,50 @@
+"""The report's modules import one another in one direction: no cycle, and no import hidden in a function."""
+
+import ast
+from pathlib import Path
+
+import gg_taichi.report
+
+REPORT = Path(gg_taichi.report.__file__).parent
+
+
+def _imports(path: Path):
+    """(report modules imported at the top, report modules imported inside functions) of one file."""
+    tree = ast.parse(path.read_text())
+    top, hidden = set(), set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.level == 1:
+            mods = {node.module} if node.module else {a.name for a in node.names}
+            (top if node in tree.body else hidden).update(mods)
+    return top, hidden
+
+
+def _graph():
+    return {p.stem: _imports(p) for p in REPORT.glob("*.py") if p.stem != "__init__"}
+
+
+def test_no_report_module_imports_another_inside_a_function():
+    hidden = {m: sorted(h) for m, (_, h) in _graph().items() if h}
+    assert not hidden, f"function-local imports of report modules (a hidden cycle?): {hidden}"
+
+
+def test_report_imports_have_no_cycle():
+    edges = {m: t | h for m, (t, h) in _graph().items()}  # a function-local import closes a cycle too
+    state = {}
+
+    def visit(m, path):
+        if state.get(m) == "done":
+            return
+        assert state.get(m) != "open", "import cycle: " + " -> ".join(path + [m])
+        state[m] = "open"
+        for n in sorted(edges.get(m, ())):
+            visit(n, path + [m])
+        state[m] = "done"
+
+    for m in sorted(edges):
+        visit(m, [])
+
+
+def test_the_dispatcher_is_imported_by_no_module_it_dispatches_to():
+    users = sorted(m for m, (t, h) in _graph().items() if "dispatch" in t | h)
+    assert users == ["page"]
