@@ -75,7 +75,6 @@ def is_viscoelastic(spec) -> bool:
 
 def kinetic(spec):
     """Kinetic-theory numbers (tau_c, tau0 with a2, tau_v candidates, D0) for constant eps < 1."""
-
     if not is_constant_cooling(spec):
         return None
     s, r = spec.system, spec.restitution
