@@ -12,3 +12,26 @@ replicas: 3
 seed: 5
 backend: {arch: cpu}
 """
+
+
+def haff_small(name: str = "haff-small", replicas: int = 4, trajectories: bool = False) -> str:
+    """300 spheres at phi = 0.065, eps = 0.8 to t = 3e4 (~10 tau0) with a uniform grid: every Haff, MSD and
+    TAMSD check of the report in ~10 s a replica."""
+    return f"""
+name: {name}
+system: {{n_particles: 300, box_length: 26.7}}
+restitution: {{law: constant, value: 0.8}}
+sampling: {{t_end: 3.0e4, log_samples: 60, uniform_dt: 10.0, uniform_t_max: 3.0e4}}
+output: {{trajectories: {str(trajectories).lower()}}}
+replicas: {replicas}
+seed: 3
+backend: {{arch: cpu}}
+"""
+
+
+def run(spec_text: str, out):
+    """Run a spec (YAML text) into the dataset ``out`` without progress lines; returns ``out``."""
+    from gg_taichi import harness, specs
+
+    harness.run_spec(specs.parse_spec(spec_text), out, progress=False, log=lambda m: None)
+    return out

@@ -49,7 +49,6 @@ def haff_window(ds, kp, hom):
 
 
 def check_haff(ds, spec, kp, hom) -> Check:
-
     if kp is None:
         return not_applicable("haff-law", "Haff's law is for constant eps < 1")
     t_min, t_max = haff_window(ds, kp, hom)
@@ -78,7 +77,6 @@ def local_tau0(t, T, T0):
 
 def check_haff_local(ds, spec, kp, hom) -> Check:
     """Deep cooling: tau0 of every pair of consecutive samples within 5 % of the fitted tau0."""
-
     name = "haff-local-tau0"
     if kp is None:
         return not_applicable(name, "Haff's law is for constant eps < 1")
@@ -128,7 +126,6 @@ def check_haff_local(ds, spec, kp, hom) -> Check:
 # ------------------------------------------------------------------ velocity correlations, log MSD
 def supported_tau_v(ds, kp):
     """(candidate name, beta fit) that the velocity correlations (Eq. 5) support, or (None, None)."""
-
     if kp is None or "velocity" not in ds:
         return None, None
     k = finite_times(ds) + 1
@@ -175,7 +172,6 @@ def check_tau_v(ds, spec, kp, hom) -> Check:
 
 
 def check_log_msd(ds, spec, kp, hom) -> Check:
-
     if kp is None:
         return not_applicable("log-msd", "the logarithmic MSD is for constant eps < 1")
     k = finite_times(ds) + 1
@@ -258,7 +254,6 @@ def check_tamsd_delta_over_t(ds, spec, kp, hom) -> list[Check]:
 
 
 def check_tamsd_full(ds, spec, kp, hom) -> Check:
-
     if kp is None or "tamsd" not in ds:
         return not_applicable("tamsd-full-fit", "needs constant eps < 1 and a TAMSD")
     lags, t_len = ds.lag.values, float(ds.length.values[-1])

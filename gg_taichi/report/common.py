@@ -93,7 +93,6 @@ class ViscoParameters:
 
 
 def visco(spec):
-
     if not is_viscoelastic(spec):
         return None
     s, T0 = spec.system, spec.initial.temperature

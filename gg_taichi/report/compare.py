@@ -27,7 +27,6 @@ def _student(R) -> str:
 
 def check_sbm_theory(ds, spec) -> list[Check]:
     """An SBM dataset against its exact theory: <R^2> and <v^2> at the last time, the TAMSD."""
-
     law = law_from_spec(spec.sbm)
     t = ds.time.values
     out = []
@@ -87,7 +86,6 @@ def _ratio(a_rows, b_rows):
 
 
 def check_sbm_vs_edmd(edmd, sbm_ds) -> list[Check]:
-
     e_spec, s_spec = scene(edmd), scene(sbm_ds)
     law = law_from_spec(s_spec.sbm)
     kp = kinetic(e_spec)

@@ -175,7 +175,6 @@ def fig3_top(ds, spec, vp):
 
 def fig_msd_elastic(ds, spec):
     """eps = 1 (ergodic control): ballistic t^2, then diffusive 6 D t; <delta^2> on top of <R^2>."""
-
     fig, ax = new_figure(figsize=(6.6, 4.8))
     k = finite_times(ds) + 1
     t = _msd_axes(ax, ds, k)

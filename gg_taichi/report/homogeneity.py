@@ -43,7 +43,6 @@ class Homogeneity:
 
 
 def homogeneity(ds, spec) -> Homogeneity:
-
     t = ds.time.values
     if spec.model != "edmd" or "position" not in ds or "velocity" not in ds:
         return Homogeneity(t, None, None, math.nan, False)

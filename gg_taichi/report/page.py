@@ -108,7 +108,6 @@ def _provenance_html(prov, ds) -> str:
 
 
 def _dataset_section(ds, name, path):
-
     hom = None
     if is_study(ds):
         checks = run_checks(ds)
@@ -139,7 +138,6 @@ def _dataset_section(ds, name, path):
 
 def _summary_html(ds, checks) -> str:
     """The scene, the cost and a plain reading of every decided (or undecided) check, above the tables."""
-
     v = dataset_verdict(ds, checks)
     lines = []
     if not is_study(ds):
@@ -154,7 +152,6 @@ def _summary_html(ds, checks) -> str:
 
 
 def _pair_sections(datasets, names):
-
     out, results = [], []
     for i, j in pairs(datasets, names):
         checks = check_sbm_vs_edmd(datasets[i], datasets[j])
@@ -167,7 +164,6 @@ def _pair_sections(datasets, names):
 
 
 def _bench_section(doc, path):
-
     head, rows = bench_table(doc)
     table = ("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr>"
              + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows)

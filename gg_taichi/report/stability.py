@@ -124,7 +124,6 @@ def check_energy(ds, spec) -> Check:
 
 
 def check_pressure(ds, spec) -> Check:
-
     name = "pressure-carnahan-starling"
     if "compressibility" not in ds:
         return not_applicable(name, "dataset has no compressibility (spec output.invariants: true)")

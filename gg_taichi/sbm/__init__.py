@@ -6,22 +6,10 @@
 the law (the report does) imports no Taichi.
 """
 
-import importlib
+from ..lazy import exports
 
 _HOME = {"SbmLaw": "law", "law_from_spec": "law"}
 _HOME.update({name: "model" for name in ("INTEGRATORS", "NEEDS_DT", "NORMAL_DRAWS", "SBM", "kernel_constants",
                                          "step_constants", "step_schedule")})
 
-__all__ = sorted(_HOME)
-
-
-def __getattr__(name):
-    if name not in _HOME:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_HOME))
+__getattr__, __dir__, __all__ = exports(__name__, _HOME)

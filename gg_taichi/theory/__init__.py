@@ -8,7 +8,7 @@ Brownian motion, Eqs. 8-9), :mod:`.sbm_transition` (its exact Gaussian transitio
 finite step). Equation numbers refer to the paper and its Supplement.
 """
 
-import importlib
+from ..lazy import exports
 
 #: public name -> submodule; loaded on first use, so that the spec's validation (geometry,
 #: kinetic theory, restitution: NumPy only) does not import SciPy, which the closed forms need
@@ -35,16 +35,4 @@ _EXPORTS = {
 }
 _HOME = {name: module for module, names in _EXPORTS.items() for name in names}
 
-__all__ = sorted(_HOME)
-
-
-def __getattr__(name):
-    if name not in _HOME:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_HOME))
+__getattr__, __dir__, __all__ = exports(__name__, _HOME)

@@ -8,25 +8,16 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from gg_taichi import harness, report, specs
+from scenes import haff_small, run
 
-SCENE = """
-name: haff-small
-system: {n_particles: 300, box_length: 26.7}
-restitution: {law: constant, value: 0.8}
-sampling: {t_end: 3.0e4, log_samples: 60, uniform_dt: 10.0, uniform_t_max: 3.0e4}
-output: {trajectories: false}
-replicas: 4
-seed: 3
-backend: {arch: cpu}
-"""
+from gg_taichi import report
+
+SCENE = haff_small()
 
 
 @pytest.fixture(scope="module")
 def good(tmp_path_factory):
-    out = tmp_path_factory.mktemp("rep") / "good.nc"
-    harness.run_spec(specs.parse_spec(SCENE), out, progress=False, log=lambda m: None)
-    return out
+    return run(SCENE, tmp_path_factory.mktemp("rep") / "good.nc")
 
 
 def verdicts(path):

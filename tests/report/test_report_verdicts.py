@@ -17,8 +17,9 @@ import xarray as xr
 from scipy import stats
 
 from report_synthetic import elastic_dataset
+from scenes import haff_small, run
 
-from gg_taichi import harness, report, specs
+from gg_taichi import report, specs
 from gg_taichi.report.common import decide
 from gg_taichi.report.page import dataset_verdict, worst
 
@@ -64,23 +65,12 @@ def test_overall_order():
 
 
 # ------------------------------------------------------------------ a real 2-replica run
-SCENE = """
-name: haff-small-r2
-system: {n_particles: 300, box_length: 26.7}
-restitution: {law: constant, value: 0.8}
-sampling: {t_end: 3.0e4, log_samples: 60, uniform_dt: 10.0, uniform_t_max: 3.0e4}
-output: {trajectories: true}
-replicas: 2
-seed: 3
-backend: {arch: cpu}
-"""
+SCENE = haff_small("haff-small-r2", replicas=2, trajectories=True)
 
 
 @pytest.fixture(scope="module")
 def two_replicas(tmp_path_factory):
-    out = tmp_path_factory.mktemp("r2") / "r2.nc"
-    harness.run_spec(specs.parse_spec(SCENE), out, progress=False, log=lambda m: None)
-    return out
+    return run(SCENE, tmp_path_factory.mktemp("r2") / "r2.nc")
 
 
 def checks_of(path_or_ds):
