@@ -126,10 +126,11 @@ def main(argv=None) -> int:
 
 def _study(args) -> int:
     """``gg-taichi study SPEC -o OUT.nc``: the study named by SPEC (gg_taichi.studies)."""
-    from . import backend, specs, studies
+    from . import studies
 
     log = lambda m: print(m, file=sys.stderr)  # noqa: E731
-    try:
+
+    def work():
         study, scene, fn = studies.load_study(args.spec)
         if args.dt is not None and study.study != "sbm-speed-error":
             return _fail(f"--dt: only for the sbm-speed-error study ({args.spec} is {study.study}); drop --dt")
@@ -137,20 +138,38 @@ def _study(args) -> int:
         signal.signal(signal.SIGTERM, _interrupt)
         opts = {"dt": args.dt} if args.dt is not None else {}
         fn(study, scene, args.out, log=log, source=args.spec, **opts)
-    except (specs.SpecError, backend.BackendError) as exc:
+        print(f"wrote: {args.out}", file=sys.stderr)
+        return EXIT_OK
+
+    return _command(work, interrupted=f"interrupted; no study dataset was written. Rerun: gg-taichi study "
+                                      f"{args.spec} -o {args.out}",
+                    os_error=lambda exc: f"{exc.filename or args.out}: {exc.strerror or exc}; check the path")
+
+
+def _command(work, *, interrupted: str, os_error) -> int:
+    """Run a command's ``work()`` (its exit code, or None for 0) and turn the failures every command shares into
+    one line and an exit code: bad input (a spec, a backend, a placement, an unsupported feature: 2), a physical
+    stop (3), Taichi failing on a backend (2), an interrupt (130), and a file error (2, ``os_error(exc)``'s
+    line). Anything else is a bug, and keeps its traceback."""
+    from . import backend, harness, specs
+    from .engine.edmd import PlacementError
+
+    try:
+        code = work()
+    except (specs.SpecError, backend.BackendError, PlacementError, NotImplementedError) as exc:
         return _fail(str(exc))
+    except harness.RunStopped as exc:
+        return _fail(str(exc), EXIT_PHYSICS)
     except RuntimeError as exc:
         msg = _taichi_failure(exc)
         if msg is None:
             raise
         return _fail(msg)
     except KeyboardInterrupt:
-        return _fail(f"interrupted; no study dataset was written. Rerun: gg-taichi study {args.spec} -o {args.out}",
-                     EXIT_INTERRUPTED)
+        return _fail(interrupted, EXIT_INTERRUPTED)
     except OSError as exc:
-        return _fail(f"{exc.filename or args.out}: {exc.strerror or exc}; check the path")
-    print(f"wrote: {args.out}", file=sys.stderr)
-    return EXIT_OK
+        return _fail(os_error(exc))
+    return EXIT_OK if code is None else code
 
 
 def _taichi_failure(exc: BaseException) -> str | None:
@@ -179,8 +198,7 @@ def _rerun_command(argv) -> str:
 
 
 def _run(spec, args, argv) -> int:
-    from . import backend, harness, specs
-    from .engine.edmd import PlacementError
+    from . import backend, harness
 
     if args.arch is not None and args.arch not in backend.ARCHES:
         return _fail(f"--arch: unknown arch {args.arch!r}; use one of {', '.join(backend.ARCHES)}")
@@ -188,31 +206,20 @@ def _run(spec, args, argv) -> int:
         return _fail("--arch metal: Taichi has no f64 on metal and the spec asks for backend.precision: "
                      "f64; set precision: f32 in the spec or use --arch cpu")
 
-    signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        harness.run_spec(spec, args.out, arch=args.arch, force=args.force, scheduler=args.scheduler,
-                         progress=not args.no_progress,
-                         log=lambda m: print(m, file=sys.stderr))
-    except (specs.SpecError, backend.BackendError, PlacementError) as exc:
-        return _fail(str(exc))
-    except NotImplementedError as exc:
-        return _fail(str(exc))
-    except harness.RunStopped as exc:
-        return _fail(str(exc), EXIT_PHYSICS)
-    except RuntimeError as exc:
-        msg = _taichi_failure(exc)
-        if msg is None:
-            raise
-        return _fail(msg)
-    except KeyboardInterrupt:
-        return _fail(f"interrupted; no dataset was left half-written (finished ones are kept). "
-                     f"Rerun: {_rerun_command(argv)}", EXIT_INTERRUPTED)
-    except OSError as exc:
+    def os_error(exc):
         if args.scheduler:
-            return _fail(f"cannot reach the Dask scheduler {args.scheduler} ({exc}); start one with "
-                         "`dask scheduler` or drop --scheduler")
-        return _fail(f"{exc.filename or ''}: {exc.strerror or exc}; check the path")
-    return EXIT_OK
+            return (f"cannot reach the Dask scheduler {args.scheduler} ({exc}); start one with `dask scheduler` "
+                    "or drop --scheduler")
+        return f"{exc.filename or ''}: {exc.strerror or exc}; check the path"
+
+    def work():
+        harness.run_spec(spec, args.out, arch=args.arch, force=args.force, scheduler=args.scheduler,
+                         progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
+
+    signal.signal(signal.SIGTERM, _interrupt)
+    rerun = _rerun_command(argv)
+    return _command(work, os_error=os_error,
+                    interrupted=f"interrupted; no dataset was left half-written (finished ones are kept). Rerun: {rerun}")
 
 
 if __name__ == "__main__":

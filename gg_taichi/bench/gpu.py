@@ -161,7 +161,7 @@ def main(argv=None) -> int:
     p.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.child:
-        from .backend import BackendError
+        from ..backend import BackendError
 
         arch, prec, r, t_end, n = a.child
         try:

@@ -101,7 +101,7 @@ def run_one(spec, out: Path, *, arch=None, force=False, client=None, progress=Tr
         bar.close()
         incomplete = [r["incomplete"] for r in results if r["incomplete"]]
         if t_uni is not None and not incomplete:
-            from .analysis import tamsd
+            from ..analysis import tamsd
 
             dt = spec.sampling.uniform_dt
             writer.write_tamsd(tamsd(writer.uniform_positions(), dt))
@@ -115,7 +115,7 @@ def run_one(spec, out: Path, *, arch=None, force=False, client=None, progress=Tr
             collisions=collisions, event_loop_s=float(loop_s),
             collisions_per_s=float(collisions / max(loop_s, 1e-12)),
             particle_steps_per_s=float(sum(r["particle_steps"] for r in results) / max(loop_s, 1e-12)),
-            tasks=len(tasks), complete=("false" if incomplete else "true"),
+            tasks=len(blocks), complete=("false" if incomplete else "true"),
             incomplete_reason=(incomplete[0] if incomplete else ""))
         path = writer.commit()
     if incomplete:

@@ -81,16 +81,23 @@ def haff_dataset(*, N=300, L=26.7, eps=0.8, R=4, t_end=3.0e4, T_exponent=-2.0, t
             "n_collisions": (("replica", "time"), np.tile(K.astype(np.int64), (R, 1)))}
     coords = {"replica": np.arange(R), "time": t}
     if tamsd:
-        lengths = np.geomspace(100.0, t_end, 6)
-        lags = np.unique(np.round(np.geomspace(10.0, t_end, 18), -1))
-        base = np.full((lengths.size, lags.size), np.nan)
-        for i, tl in enumerate(lengths):
-            ok = lags <= tl
-            base[i, ok] = theory.tamsd(lags[ok], tl, kp.tau0, kp.tau_v0, kp.D0)
-        per = base[None] * _noise(rng, (R, 1, 1), 0.01)
+        lengths, lags, per = tamsd_grid(t_end, lambda lag, tl: theory.tamsd(lag, tl, kp.tau0, kp.tau_v0, kp.D0),
+                                        R, rng)
         data.update(tamsd_from_replicas(per))
         coords.update(length=lengths, lag=lags)
     return xr.Dataset(data, coords=coords, attrs=dict(ATTRS, spec=spec.to_yaml())), kp
+
+
+def tamsd_grid(t_end, law, R, rng):
+    """(lengths, lags, per-replica TAMSD (R, length, lag)) of ``law(lags, length)`` with 1 % replica noise, on 6
+    lengths and 18 lags up to t_end (NaN where lag > length)."""
+    lengths = np.geomspace(100.0, t_end, 6)
+    lags = np.unique(np.round(np.geomspace(10.0, t_end, 18), -1))
+    base = np.full((lengths.size, lags.size), np.nan)
+    for i, tl in enumerate(lengths):
+        ok = lags <= tl
+        base[i, ok] = law(lags[ok], tl)
+    return lengths, lags, base[None] * _noise(rng, (R, 1, 1), 0.01)
 
 
 def tamsd_from_replicas(per):
@@ -138,13 +145,8 @@ def sbm_dataset(*, N=300, L=26.7, eps=0.8, R=4, t_end=3.0e4, seed=1):
     t = log_grid(t_end)
     R2 = theory.sbm_msd(t, law.tau0, law.tau_v0, law.D0) * _noise(rng, (R, t.size), 1e-3)
     v2 = theory.sbm_velocity_variance(t, law.tau0, law.tau_v0, law.D0) * _noise(rng, (R, t.size), 1e-3)
-    lengths = np.geomspace(100.0, t_end, 6)
-    lags = np.unique(np.round(np.geomspace(10.0, t_end, 18), -1))
-    base = np.full((lengths.size, lags.size), np.nan)
-    for i, tl in enumerate(lengths):
-        ok = lags <= tl
-        base[i, ok] = theory.sbm_tamsd(lags[ok], tl, law.tau0, law.tau_v0, law.D0)
-    per = base[None] * _noise(rng, (R, 1, 1), 0.01)
+    lengths, lags, per = tamsd_grid(t_end, lambda lag, tl: theory.sbm_tamsd(lag, tl, law.tau0, law.tau_v0, law.D0),
+                                    R, rng)
     data = {"temperature": (("replica", "time"), v2), "msd": (("replica", "time"), R2)}
     data.update(tamsd_from_replicas(per))
     coords = {"replica": np.arange(R), "time": t, "length": lengths, "lag": lags}
