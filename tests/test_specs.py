@@ -293,6 +293,7 @@ def _haff_ratio(data):
 
 def test_f32_guard_on_deep_haff_cooling():
     from gg_taichi import specs as specs_mod
+    from gg_taichi.specs import spec as spec_module  # where the f32 check reads its threshold
 
     f32 = edit(edit(EDMD, "backend.precision", "f32"), "backend.arch", "cpu")
     f32["sampling"] = {"t_end": 1.0e5, "log_samples": 50}
@@ -317,10 +318,10 @@ def test_f32_guard_on_deep_haff_cooling():
     expect_error(swept, "sweep.backend.precision[1]", "f32 cannot hold this run")
     # the threshold is one named constant
     try:
-        specs_mod.F32_MIN_TEMPERATURE_RATIO = 1e-50
+        spec_module.F32_MIN_TEMPERATURE_RATIO = 1e-50
         assert parse_spec(deep).backend.precision == "f32"
     finally:
-        specs_mod.F32_MIN_TEMPERATURE_RATIO = 1e-30
+        spec_module.F32_MIN_TEMPERATURE_RATIO = 1e-30
 
 
 def test_sbm_specs_load():
