@@ -170,6 +170,8 @@ def test_tamsd_grid_coarser_costs_less_and_errs_more(tmp_path):
     ({"study": "edmd-precision", "scene": PAPER, "set": {"restitution.value": 1.5},
       "cases": [{"label": "a"}]}, "restitution.value"),
     ({"study": "tamsd-grid", "scene": PAPER, "lags": [48]}, "not a multiple of the coarsest spacing"),
+    ({"study": "edmd-precision", "scene": PAPER, "set": {"sampling.t_end.x": 1.0}, "cases": [{"label": "a"}]},
+     r"set\.sampling\.t_end\.x: 'sampling\.t_end' is not a block of the scene; give a dotted path to a key"),
 ])
 def test_bad_study_specs_are_one_line(tmp_path, doc, needle):
     import re

@@ -36,6 +36,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .. import specs
+from ..specs.sweep import PathError, set_path
 from ..files import atomic_output
 
 README = "experiments/studies/README.md"
@@ -118,17 +119,11 @@ def _keys_at(model, loc) -> list[str]:
 
 
 def _set_path(data: dict, path: str, value: Any, source: str) -> None:
-    parts = path.split(".")
-    cur = data
-    for i, part in enumerate(parts[:-1]):
-        nxt = cur.get(part)
-        if nxt is None:
-            nxt = cur[part] = {}
-        if not isinstance(nxt, dict):
-            raise StudyError(f"{source}: set.{path}: '{'.'.join(parts[:i + 1])}' is not a block of the "
-                             "scene; give a dotted path to a key, e.g. sampling.t_end", source=source)
-        cur = nxt
-    cur[parts[-1]] = copy.deepcopy(value)
+    try:
+        set_path(data, path, copy.deepcopy(value))
+    except PathError as exc:
+        raise StudyError(f"{source}: set.{path}: '{exc.prefix}' is not a block of the "
+                         "scene; give a dotted path to a key, e.g. sampling.t_end", source=source) from None
 
 
 def scene_with(base: dict, overrides: dict, source: str, where: str = "scene") -> specs.Spec:

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import textwrap
 
 import pytest
 
 from gg_taichi.specs import SpecError, load_spec, parse_spec
-from spec_cases import EXAMPLE_YAML, assert_clean
+from spec_cases import EXAMPLE_YAML, SBM_FROM_EDMD, SBM_YAML, VISCO, assert_clean
 
 
 def test_load_spec_reads_a_file(tmp_path):
@@ -106,3 +107,25 @@ def test_other_input_types():
 def test_no_taichi_import():
     code = "import sys, gg_taichi.specs; assert 'taichi' not in sys.modules, 'taichi imported'"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_no_scipy_import_to_load_and_validate():
+    """SciPy (theory.constant) loads only for Haff's ratio: importing the package, validating
+    EDMD (f64), viscoelastic, SBM and swept specs and building their grids do not need it."""
+    code = textwrap.dedent(
+        f"""
+        import sys
+        from gg_taichi import specs
+        assert 'scipy' not in sys.modules, 'import gg_taichi.specs loaded scipy'
+        runs = [run for text in ({EXAMPLE_YAML!r} + "sweep: {{restitution.value: [0.5, 0.9]}}\\n", {SBM_YAML!r})
+                for run in specs.expand_sweep(specs.parse_spec(text))]
+        assert len(runs) == 3, runs
+        for run in runs:
+            specs.log_times(run), specs.uniform_times(run), specs.t_min(run)
+        specs.parse_spec({VISCO!r}), specs.parse_spec({SBM_FROM_EDMD!r})
+        assert 'scipy' not in sys.modules, 'validation loaded scipy'
+        assert 'taichi' not in sys.modules, 'validation loaded taichi'
+        """
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+

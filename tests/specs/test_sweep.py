@@ -3,7 +3,10 @@ at the swept value, round trips."""
 
 from __future__ import annotations
 
+import pytest
+
 from gg_taichi.specs import expand_sweep, parse_spec, spec_hash
+from gg_taichi.specs.sweep import PathError, set_path
 from spec_cases import EDMD, EXAMPLE_YAML, NAN, SBM, edit, expect_error
 
 
@@ -107,3 +110,39 @@ def test_sweep_round_trips():
     assert parse_spec(spec.to_yaml()) == spec
     assert spec_hash(parse_spec(spec.to_yaml())) == spec_hash(spec)
     assert [r.name for r in expand_sweep(spec)][-1] == "sbm-base--sbm.D0=2.0--sbm.dt_growth=1.05"
+
+
+# ---------------------------------------------------------------------------
+# dotted key paths (set_path: also the studies' `set:` overrides)
+# ---------------------------------------------------------------------------
+
+
+def test_set_path_copies_the_blocks_it_walks_and_creates_missing_ones():
+    shared = {"t_end": 1.0}
+    data = {"sampling": shared, "system": None}
+    set_path(data, "sampling.t_end", 2.0)
+    assert data["sampling"] == {"t_end": 2.0} and shared == {"t_end": 1.0}  # a copy was changed
+    set_path(data, "system.n_particles", 10)  # a null block becomes a block
+    set_path(data, "engine.cell_factor", 1.5)  # a missing block is created
+    set_path(data, "seed", 3)
+    assert data == {"sampling": {"t_end": 2.0}, "system": {"n_particles": 10}, "engine": {"cell_factor": 1.5},
+                    "seed": 3}
+
+
+@pytest.mark.parametrize("data,path,prefix", [
+    ({"sampling": {"t_end": 1.0}}, "sampling.t_end.x", "sampling.t_end"),
+    ({"seed": 3}, "seed.a.b", "seed"),
+    ({"sbm": {"edmd": [1]}}, "sbm.edmd.system.radius", "sbm.edmd"),
+])
+def test_set_path_names_the_prefix_that_is_not_a_block(data, path, prefix):
+    with pytest.raises(PathError) as info:
+        set_path(data, path, 1)
+    assert info.value.path == path and info.value.prefix == prefix
+    assert str(info.value) == f"{path}: '{prefix}' is not a block"
+
+
+def test_sweep_through_a_broken_block_reports_the_block():
+    # the sweep leaves a base block that is not a mapping alone: validation names that block
+    data = edit(edit(EDMD, "system", 5), "sweep", {"system.n_particles": [10, 20]})
+    expect_error(data, "system", "expected a block of keys (a mapping), got a number 5")
+
