@@ -118,6 +118,13 @@ def test_viscoelastic_range_checks():
     assert parse_spec(edit(edit(VISCO, "restitution.c1", 0), "restitution.c2", 0))
 
 
+def test_viscoelastic_check_names_overflowing_numbers():
+    # c1^2 and (c1/(2 c2))^5 overflow a float: the message shows inf, nothing raises
+    huge = edit(edit(VISCO, "restitution.c1", 1e200), "restitution.c2", 1e-3)
+    expect_error(huge, "restitution.c1", "eps_min = 1 - c1^2/(4 c2) = -inf < 0", "(c1/(2 c2))^5 = inf",
+                 "c1 <= 2 sqrt(c2) = 0.0632456")
+
+
 # ---------------------------------------------------------------------------
 # sampling.times
 # ---------------------------------------------------------------------------
