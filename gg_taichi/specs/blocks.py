@@ -47,6 +47,16 @@ def _overflow_safe(f: Callable[[float, float], float], c1: float, c2: float, ove
         return overflow
 
 
+def _count(what: str) -> BeforeValidator:
+    """A whole number of ``what`` (spheres, walkers) between 1 and MAX_PARTICLES."""
+    return _number(
+        integer=True,
+        ge=1,
+        le=MAX_PARTICLES,
+        hint=f"use a whole number of {what} between 1 and {MAX_PARTICLES}",
+    )
+
+
 # ----------------------------------------------------------------------------
 # EDMD scene
 # ----------------------------------------------------------------------------
@@ -55,15 +65,9 @@ def _overflow_safe(f: Callable[[float, float], float], c1: float, c2: float, ove
 class System(_Block):
     """N hard spheres of radius a and mass m in a periodic cubic box of side L."""
 
-    n_particles: Annotated[
-        int,
-        _number(
-            integer=True,
-            ge=1,
-            le=MAX_PARTICLES,
-            hint=f"use a whole number of spheres between 1 and {MAX_PARTICLES}",
-        ),
-    ] = Field(description="number of spheres N, e.g. n_particles: 1000")
+    n_particles: Annotated[int, _count("spheres")] = Field(
+        description="number of spheres N, e.g. n_particles: 1000"
+    )
     box_length: Annotated[
         float, _number(gt=0, hint="use the side L of the periodic cubic box, a positive length")
     ] = Field(description="side L of the periodic cubic box, e.g. box_length: 40.0")
@@ -241,15 +245,9 @@ _SBM_LAW_PARAMS = ("D0", "tau0", "tau_v0")
 class Sbm(_Block):
     """Scaled Brownian motion of independent walkers."""
 
-    n_particles: Annotated[
-        int,
-        _number(
-            integer=True,
-            ge=1,
-            le=MAX_PARTICLES,
-            hint=f"use a whole number of walkers between 1 and {MAX_PARTICLES}",
-        ),
-    ] = Field(description="number of independent walkers, e.g. n_particles: 100000")
+    n_particles: Annotated[int, _count("walkers")] = Field(
+        description="number of independent walkers, e.g. n_particles: 100000"
+    )
     law: Annotated[
         Literal["ultraslow", "power", "from_edmd"], _choice("ultraslow", "power", "from_edmd")
     ] = Field(description="diffusivity law: ultraslow, power or from_edmd")
