@@ -29,7 +29,8 @@ from .sweep import _normalize_sweep, sweepable_paths
 #: T(t_end)/T0 = (1 + t_end/tau0)^-2 falls below this.  The predictor squares
 #: b = dr.dv ~ sigma v_th, so b^2 ~ sigma^2 T/m leaves the f32 normals (min 1.2e-38)
 #: near T/T0 ~ 1e-38 (a = m = T0 = 1); 1e-30 keeps 8 decades of margin for the
-#: spread of speeds and impact parameters.  The engine may tune it.
+#: spread of speeds and impact parameters.  The engine may tune it: the check reads it
+#: here (gg_taichi.specs.spec), not from the package's re-export.
 F32_MIN_TEMPERATURE_RATIO = 1e-30
 #: seeds are non-negative and below this (64-bit keys)
 SEED_LIMIT = 2**63
