@@ -21,7 +21,7 @@ ALLOWED = {
     "files": set(),
     "engine": {"backend", "theory"},
     "sbm": {"backend", "engine", "theory", "lazy"},
-    "harness": {"__version__", "backend", "engine", "files", "sbm", "specs", "theory"},
+    "harness": {"__version__", "analysis", "backend", "engine", "files", "sbm", "specs", "theory"},  # the TAMSD at run end
     "report": {"analysis", "files", "sbm", "specs", "theory"},
     "studies": {"__version__", "analysis", "backend", "engine", "files", "harness", "sbm", "specs", "theory"},
     "bench": {"backend", "engine", "files", "sbm", "theory"},

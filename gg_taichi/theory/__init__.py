@@ -12,6 +12,7 @@ from ..lazy import exports
 
 #: public name -> submodule; loaded on first use, so that the spec's validation (geometry,
 #: kinetic theory, restitution: NumPy only) does not import SciPy, which the closed forms need
+#: (an f32 spec's guard reads Haff's law from `constant`, and does)
 _EXPORTS = {
     "constant": ("ballistic_correlation", "c_beta", "diffusivity", "haff_temperature", "msd",
                  "msd_ballistic", "msd_long_time", "rescaled_time", "tamsd", "tamsd_asymptote",
