@@ -6,6 +6,27 @@ a field so that changing a value does not change the kernel's code.
 
 Paper: eps = |v'_12 / v_12| for the normal component (main text, before Eq. 1);
 viscoelastic series eps(v) = 1 - c1 v^{1/5} + c2 v^{2/5} (main text, after Eq. 2).
+The NumPy forms of eps(v) live in :mod:`gg_taichi.theory.restitution`; ``restitution``
+below is the kernel form of the same formula (tests/engine/test_restitution.py holds the
+two equal).
+
+The kernels read the parameters from one field of ``N_PARAMS`` slots (``State.law_p``),
+each read by its name, never by a bare index:
+
+==========  ====  ======================  ===================================================
+slot        index law                     meaning
+==========  ====  ======================  ===================================================
+P_VALUE     0     constant                eps
+P_C1        0     viscoelastic            c1 [(time / length)^(1/5)]
+P_C2        1     viscoelastic            c2 [(time / length)^(2/5)]
+P_X_STAR    2     viscoelastic            v*^(1/5) = c1 / (2 c2), the cap on v^(1/5) (1e300: none)
+P_EPS_MIN   3     viscoelastic            eps at and beyond v*: 1 - c1^2 / (4 c2)
+P_V_STAR    4     either (v* rule)        eps = 1 below this impact speed [length / time]; 0: off
+P_TC        5     either (TC model)       eps = 1 within tc of either partner's last collision [time]; 0: off
+==========  ====  ======================  ===================================================
+
+Slots 0-3 are the law's own (``law.params()``), 4-5 the :class:`Regularization`'s;
+:func:`law_parameters` fills all six.
 """
 
 
@@ -14,9 +35,26 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..backend import ti
+from ..theory.restitution import (viscoelastic_eps_min, viscoelastic_restitution, viscoelastic_v_star,
+                                  viscoelastic_x_star)
 
 CONSTANT = 0
 VISCOELASTIC = 1
+
+#: the parameter slots of ``State.law_p`` (table in the module docstring)
+P_VALUE = 0
+P_C1 = 0
+P_C2 = 1
+P_X_STAR = 2
+P_EPS_MIN = 3
+P_V_STAR = 4
+P_TC = 5
+#: slots a law's ``params()`` fills (P_VALUE .. P_EPS_MIN)
+N_LAW_PARAMS = 4
+N_PARAMS = 6
+
+#: stands for an infinite v*^(1/5) in the field (finite in any precision's arithmetic)
+X_STAR_NONE = 1e300
 
 
 @dataclass(frozen=True)
@@ -31,7 +69,10 @@ class ConstantRestitution:
             raise ValueError(f"restitution.value: {self.value} is outside [0, 1]")
 
     def params(self) -> np.ndarray:
-        return np.array([self.value, 0.0, 0.0, 0.0])
+        """(N_LAW_PARAMS,) slots: P_VALUE = eps, the rest unused (0)."""
+        p = np.zeros(N_LAW_PARAMS)
+        p[P_VALUE] = self.value
+        return p
 
     def __call__(self, v_n):
         return np.full_like(np.asarray(v_n, dtype=float), self.value)
@@ -59,19 +100,24 @@ class ViscoelasticRestitution:
 
     @property
     def v_star(self) -> float:
-        return (self.c1 / (2.0 * self.c2)) ** 5 if self.c2 > 0 else np.inf
+        """Impact speed of the series' minimum, (c1 / (2 c2))^5 (inf when c2 = 0)."""
+        return viscoelastic_v_star(self.c1, self.c2)
 
     @property
     def eps_min(self) -> float:
-        return 1.0 - self.c1**2 / (4.0 * self.c2) if self.c2 > 0 else 0.0
+        return viscoelastic_eps_min(self.c1, self.c2)
 
     def params(self) -> np.ndarray:
-        x_star = self.c1 / (2.0 * self.c2) if self.c2 > 0 else np.inf
-        return np.array([self.c1, self.c2, min(x_star, 1e300), self.eps_min])
+        """(N_LAW_PARAMS,) slots P_C1, P_C2, P_X_STAR (X_STAR_NONE for none), P_EPS_MIN."""
+        p = np.zeros(N_LAW_PARAMS)
+        p[P_C1] = self.c1
+        p[P_C2] = self.c2
+        p[P_X_STAR] = min(viscoelastic_x_star(self.c1, self.c2), X_STAR_NONE)
+        p[P_EPS_MIN] = self.eps_min
+        return p
 
     def __call__(self, v_n):
-        x = np.minimum(np.abs(np.asarray(v_n, dtype=float)) ** 0.2, self.params()[2])
-        return np.clip(1.0 - self.c1 * x + self.c2 * x * x, 0.0, 1.0)
+        return viscoelastic_restitution(v_n, self.c1, self.c2)
 
 
 @dataclass(frozen=True)
@@ -98,6 +144,16 @@ class Regularization:
     @property
     def active(self) -> bool:
         return self.tc is not None or self.v_star is not None
+
+
+def law_parameters(law, regularization: Regularization) -> np.ndarray:
+    """(N_PARAMS,) float64 contents of ``State.law_p``: the law's slots, then P_V_STAR and
+    P_TC (0 where the rule is off: a rule is compiled in only when set, so 0 is never read)."""
+    p = np.zeros(N_PARAMS)
+    p[:N_LAW_PARAMS] = law.params()
+    p[P_V_STAR] = regularization.v_star or 0.0
+    p[P_TC] = regularization.tc or 0.0
+    return p
 
 
 def restitution_law(law: str, **kw):
@@ -140,19 +196,20 @@ def fifth_root(v):
 
 @ti.func
 def restitution(kind: ti.template(), p: ti.template(), v_n):
-    """eps for normal impact speed v_n >= 0; ``p`` holds ``law.params()``."""
-    eps = p[0]
+    """eps for normal impact speed v_n >= 0; ``p`` holds :func:`law_parameters` (or at
+    least the law's slots).  The kernel form of ``theory.restitution.restitution_coefficient``."""
+    eps = p[P_VALUE]
     if ti.static(kind == VISCOELASTIC):
-        x = ti.min(fifth_root(v_n), p[2])
-        eps = ti.min(ti.max(1.0 - p[0] * x + p[1] * x * x, 0.0), 1.0)
+        x = ti.min(fifth_root(v_n), p[P_X_STAR])
+        eps = ti.min(ti.max(1.0 - p[P_C1] * x + p[P_C2] * x * x, 0.0), 1.0)
     return eps
 
 
 @ti.func
 def below_v_star(rule: ti.template(), p: ti.template(), v_n):
-    """1 when the v* rule (compiled in if ``rule``) makes this impact elastic (p[4] = v_star)."""
+    """1 when the v* rule (compiled in if ``rule``) makes this impact elastic (v_n < p[P_V_STAR])."""
     elastic = 0
     if ti.static(rule):
-        if v_n < p[4]:
+        if v_n < p[P_V_STAR]:
             elastic = 1
     return elastic
