@@ -1,10 +1,13 @@
 """Event-driven molecular dynamics of inelastic hard spheres (Taichi kernels).
 
-Modules, one concept each: ``state`` (fields and their shapes), ``cells``
-(cell grid and linked lists), ``prediction`` (pair and crossing times),
-``scheduling`` (per-replica binary heap), ``restitution`` (collision laws and
-their regularisations), ``rng`` (counter-based random numbers) and ``edmd``
-(the initial state, the event-loop kernel and the Python API).
+Modules, one concept each: ``state`` (fields and their shapes, free flight),
+``cells`` (cell grid, linked lists, crossings), ``prediction`` (pair and crossing
+times, the cell scan, stale predictions), ``scheduling`` (per-replica binary heap),
+``collision`` (the restitution applied at contact, TC and v* rules),
+``restitution`` (collision laws, their named parameter slots and regularisations),
+``placement`` (the initial state), ``sampling`` (snapshots, the momentum drift),
+``rng`` (counter-based random numbers) and ``edmd`` (the Python API and the
+kernels' orchestration).
 """
 
 from .restitution import ConstantRestitution, Regularization, ViscoelasticRestitution, restitution_law

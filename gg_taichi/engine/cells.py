@@ -5,6 +5,9 @@ cells around its own before it or they cross a cell face).  At least 3 cells
 per side make the 27 neighbours distinct; for smaller boxes (M = 1 or 2) the
 same 27 offsets are scanned with an explicit image shift each, so every
 periodic image within reach is still seen exactly once (the "tiny box" mode).
+
+Also here: the 27 neighbours of a cell with their periodic images, and a particle's
+crossing of a cell face (the event that moves it between lists).
 """
 
 
@@ -12,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 from ..backend import ti
+from .state import move_to
 
 
 @dataclass(frozen=True)
@@ -89,3 +93,67 @@ def cell_remove(st: ti.template(), r, i):
         st.head[r, st.cell[r, i]] = n
     if n >= 0:
         st.prv[r, n] = p
+
+
+@ti.func
+def neighbour_offset(o):
+    """The o-th of the 27 neighbour offsets in {-1, 0, 1}^3."""
+    return ti.Vector([o // 9 - 1, (o // 3) % 3 - 1, o % 3 - 1])
+
+
+@ti.func
+def wrap(c, M):
+    """Cell coordinate c in [-1, M] wrapped into the grid, and the image it crossed (-1, 0, 1)."""
+    k = 0
+    if c < 0:
+        k = -1
+    elif c >= M:
+        k = 1
+    return c - k * M, k
+
+
+@ti.func
+def neighbour(st: ti.template(), cc, o):
+    """Cell o (offset in {-1,0,1}^3) next to cc: its linear index, image shift [length] and
+    image offset (-1, 0, 1 per axis)."""
+    M = ti.static(st.M)
+    L = ti.static(st.box_length)
+    nc = cc + o
+    shift = ti.Vector([0.0, 0.0, 0.0], dt=st.fp)
+    ks = ti.Vector([0, 0, 0])
+    for d in ti.static(range(3)):
+        if nc[d] < 0:
+            nc[d] += M
+            shift[d] = -L
+            ks[d] = -1
+        elif nc[d] >= M:
+            nc[d] -= M
+            shift[d] = L
+            ks[d] = 1
+    return cell_linear(nc, M), shift, ks
+
+
+# Field updates in the event loop are written a = a + b, never a += b: Taichi compiles
+# += on a field to an atomic (a locked instruction, a CAS loop for floats), which the
+# serial per-replica loop does not need (issue 8).
+@ti.func
+def cross(st: ti.template(), r, i, code, t):
+    """Cell crossing of particle i at time t through face ``code`` = 2 d + up: list
+    update, and at the box's faces the wrap and the image count."""
+    M = ti.static(st.M)
+    L = ti.static(st.box_length)
+    move_to(st, r, i, t)
+    d = code // 2
+    cc = cell_coords(st.cell[r, i], M)
+    cell_remove(st, r, i)
+    cc[d] += 2 * (code % 2) - 1  # arithmetic, not a branch on the face's side (a coin flip)
+    if cc[d] == M:
+        cc[d] = 0
+        st.pos[r, i][d] = st.pos[r, i][d] - L
+        st.img[r, i][d] = st.img[r, i][d] + 1
+    elif cc[d] < 0:
+        cc[d] = M - 1
+        st.pos[r, i][d] = st.pos[r, i][d] + L
+        st.img[r, i][d] = st.img[r, i][d] - 1
+    cell_insert(st, r, i, cell_linear(cc, M))
+    st.n_cross[r] = st.n_cross[r] + 1

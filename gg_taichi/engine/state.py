@@ -35,8 +35,12 @@ n_cross    (R,)              i64      cell crossings processed
 n_stale    (R,)              i64      stale predictions popped and renewed
 v_drift    (R,) vec3         fp       mean velocity the replica started with (momentum / N m)
 virial     (R,)              fp       sum over collisions of r_ij . dp_ij (pressure)
-law_p      (6,)              fp       restitution parameters: law's 4, then v_star, tc
+law_p      (6,)              fp       restitution parameters, slots named in ``restitution`` (P_*)
 =========  ================  =======  ===================================================
+
+Besides the fields a :class:`State` carries the compile-time numbers the kernels read
+through ``ti.static`` (N, M, L, cell width, (2a)^2, m, fp, the tiny-box and TC-model and
+gather flags), so that the engine's ``ti.func``s take the state and nothing else.
 
 Memory: 128 bytes per particle in f64 (records of 64 + 32 + 16 bytes, heap 16)
 plus 4 bytes per cell (plus 12 bytes per particle for tiny boxes, 8 with the TC
@@ -88,9 +92,19 @@ class State:
     """Allocates the fields listed in the module docstring."""
 
     def __init__(self, replicas: int, n: int, cells_per_side: int, fp, tiny: bool, tc_model: bool = False,
-                 gather: bool = False, records: bool = True):
+                 gather: bool = False, records: bool = True, box_length: float = 1.0, width: float = 1.0,
+                 sigma2: float = 0.0, mass: float = 1.0):
         R, N, M = replicas, n, cells_per_side
         self.R, self.N, self.M = R, N, M
+        # compile-time numbers (ti.static in the kernels)
+        self.fp = fp
+        self.tiny = bool(tiny)  # M < 3: image offsets tracked (cells.py)
+        self.tc_model = bool(tc_model)
+        self.gather = bool(gather)  # the cell scan gathers occupied cells first (prediction.py)
+        self.box_length = float(box_length)  # L [length]
+        self.width = float(width)  # cell edge L / M [length]
+        self.sigma2 = float(sigma2)  # (2a)^2 [length^2]
+        self.mass = mass  # m, as given (a Python constant in the kernels)
         self.records = bool(records)  # array-of-structures records (CPU) or separate arrays
         ivec = ti.i32
         T = FieldTrees(separate=not records)
@@ -155,3 +169,17 @@ class State:
         self.bytes_per_particle = ((7 * fpb + 8) + (2 * fpb + 16) + 16 + (fpb + 8)
                                    + (12 if tiny else 0) + (fpb if tc_model else 0) + 4 * M**3 / N
                                    + (2 * 27 * 4 / N if gather else 0))
+
+
+# ---------------------------------------------------------------- lazy free flight
+@ti.func
+def position_at(st: ti.template(), r, i, t):
+    """Wrapped position of particle i of replica r at time t >= tp: pos + vel (t - tp)."""
+    return st.pos[r, i] + st.vel[r, i] * (t - st.tp[r, i])
+
+
+@ti.func
+def move_to(st: ti.template(), r, i, t):
+    """Advance particle i's stamp to t (its position follows; velocity unchanged)."""
+    st.pos[r, i] = position_at(st, r, i, t)
+    st.tp[r, i] = t

@@ -1,4 +1,4 @@
-"""The two compiled forms of the cell scan (gg_taichi/engine/edmd.py, ``EDMD._predict``).
+"""The two compiled forms of the cell scan (gg_taichi/engine/prediction.py, ``predict``).
 
 Up to ``GATHER_MAX_N`` particles the scan first gathers the occupied cells, then tests their
 particles; above it, it branches on each cell.  Both visit the same cells and particles in the
@@ -10,7 +10,7 @@ compared with it, including a tiny box (fewer than 3 cells per side, offsets rep
 import numpy as np
 import pytest
 
-from gg_taichi.engine import EDMD, Box, ConstantRestitution, edmd
+from gg_taichi.engine import EDMD, Box, ConstantRestitution, prediction
 
 
 def _run(n, box_length, eps, seed, t_end):
@@ -27,7 +27,7 @@ def _run(n, box_length, eps, seed, t_end):
 ])
 def test_gathered_and_branchy_scans_give_the_same_bits(monkeypatch, n, box_length, eps, t_end):
     gathered, s_g, log_g = _run(n, box_length, eps, 11, t_end)
-    monkeypatch.setattr(edmd, "GATHER_MAX_N", 0)
+    monkeypatch.setattr(prediction, "GATHER_MAX_N", 0)
     branchy, s_b, log_b = _run(n, box_length, eps, 11, t_end)
     assert gathered._gather and not branchy._gather
     assert gathered.grid.cells_per_side == branchy.grid.cells_per_side
