@@ -1,5 +1,6 @@
 """Hard cases for the engine (issue 7): round-off at contact, simultaneous events,
-inelastic collapse and its regularisations, deep cooling.
+inelastic collapse and its regularisations (the rules themselves: test_collision.py;
+deep cooling and its momentum drift: test_sampling.py).
 
 The engine must never hang, never let spheres overlap and never fail silently.
 """
@@ -8,7 +9,6 @@ import numpy as np
 import pytest
 
 from gg_taichi.engine import EDMD, Box, CollapseError, ConstantRestitution, Regularization
-from gg_taichi.theory import kinetic_parameters
 
 SIGMA = 2.0  # sphere diameter (radius 1)
 
@@ -99,7 +99,7 @@ def test_symmetric_three_body_simultaneous_collision_is_deterministic():
 def test_lattice_start_with_equal_speeds():
     """fcc sites, every speed equal and along an axis: crossings and collisions tie in
     bulk.  No overlap, energy and momentum kept, same bits twice."""
-    from gg_taichi.engine.edmd import fcc_positions
+    from gg_taichi.engine.placement import fcc_positions
 
     box = Box(256, 20.0)  # 4 x 4^3 sites, phi = 0.13
     x = fcc_positions(box, seed=0, replica=0)[None]
@@ -158,59 +158,3 @@ def test_regularisations_carry_the_collapsing_gas_through(reg):
     assert min_pair_distance(s.position, DENSE.box_length)[0] >= SIGMA * (1 - 1e-9)
     T = (s.velocity**2).sum(-1).mean() / 3
     assert T < 0.1  # still cooling: the regularisation only acts on collapsing chains
-
-
-def test_tc_model_makes_close_repeats_elastic():
-    """Two spheres in a tiny box meet again sooner than tc: the repeat is elastic."""
-    L = 6.5
-    for tc, expect_elastic in ((1e-3, False), (100.0, True)):
-        eng = EDMD(Box(2, L), ConstantRestitution(0.5), record_events=4,
-                   regularization=Regularization(tc=tc))
-        c = L / 2
-        eng.set_state(np.array([[[c - 1.5, c, c], [c + 1.5, c, c]]]),
-                      np.array([[[1.0, 0, 0], [-1.0, 0, 0]]]), 0.0)
-        eng.advance(10.0)
-        log = eng.event_log()[0]
-        assert len(log["t"]) >= 2
-        v_rel = [abs(vi[0] - vj[0]) for vi, vj in zip(log["v_i"], log["v_j"])]
-        assert v_rel[0] == pytest.approx(1.0)  # first collision: eps = 0.5 of 2
-        assert (v_rel[1] == pytest.approx(v_rel[0])) == expect_elastic
-
-
-def test_v_star_rule_is_elastic_below_and_inelastic_above():
-    for speed, expect in ((1e-3, 1.0), (1.0, 0.5)):
-        eng = EDMD(Box(2, 40.0), ConstantRestitution(0.5), record_events=2,
-                   regularization=Regularization(v_star=1e-2))
-        c = 20.0
-        eng.set_state(np.array([[[c - 1.5, c, c], [c + 1.5, c, c]]]),
-                      np.array([[[speed / 2, 0, 0], [-speed / 2, 0, 0]]]), 0.0)
-        eng.advance(2.0 / speed)
-        log = eng.event_log()[0]
-        assert abs(log["v_i"][0][0] - log["v_j"][0][0]) == pytest.approx(expect * speed)
-
-
-# ------------------------------------------------------------------ deep cooling
-def test_deep_cooling_holds_haff_to_1e_minus_40():
-    """The paper scene to T/T0 ~ 1e-40 (t = 4e21): local tau0 within 5 % of the fit."""
-    kp = kinetic_parameters(1000, 40.0, 1.0, 1.0, 1.0, 0.8)
-    eng = EDMD(Box(1000, 40.0), ConstantRestitution(0.8), replicas=4)
-    eng.initialize(1.0, "random", seed=7)
-    times = np.concatenate([[0.0], np.geomspace(1.0, 4e21, 90)])
-    T, P = [], []
-    for s in eng.sample(times):
-        T.append((s.velocity**2).sum(-1).mean(-1) / 3)
-        P.append(np.linalg.norm(s.velocity.mean(axis=1), axis=-1) / np.sqrt(T[-1]))
-    T, P = np.array(T).mean(1), np.array(P)
-    assert T[-1] < 1e-40
-    assert eng.stats.drift_removals > 0  # the round-off drift did need removing
-    assert P.max() < 1e-10
-    x = T ** -0.5  # Haff: T^{-1/2} = 1 + t / tau0
-    late = times[1:] > 10 * kp.tau0
-    # local tau0 over each pair of samples, pooled into decades (noise of single intervals)
-    local = np.diff(times) / np.diff(x)
-    decades = np.floor(np.log10(times[1:]))
-    per_decade = np.array([np.median(local[(decades == d) & late]) for d in np.unique(decades[late])])
-    fit = np.polyfit(times[1:][late], x[1:][late], 1)
-    tau0_fit = 1.0 / fit[0]
-    assert abs(tau0_fit / kp.tau0 - 1) < 0.05
-    assert np.all(np.abs(per_decade / tau0_fit - 1) < 0.05), per_decade

@@ -58,31 +58,6 @@ def test_overlap_check_can_fail():
     assert min_pair_distance(x, 10.0)[0] < 2.0 * (1 - 1e-9)
 
 
-def test_initial_state_exact_temperature_zero_momentum():
-    box = Box(1000, 40.0)
-    eng = EDMD(box, ConstantRestitution(0.8), replicas=3)
-    eng.initialize(2.5, "random", seed=1)
-    s = eng.snapshot(0.0)
-    T = (s.velocity**2).sum(-1).mean(-1) / 3.0  # T = m<v^2>/3
-    np.testing.assert_allclose(T, 2.5, rtol=1e-13)
-    assert np.abs(s.velocity.sum(1)).max() < 1e-12
-    assert np.all(min_pair_distance(s.position, box.box_length) >= 2.0)
-    # Maxwellian: kurtosis of a component is 3; pooled over the 3 components (9000 draws,
-    # standard error ~0.05; one component alone, 3000 draws, sits at 3.34 for this seed)
-    vx = s.velocity.ravel()
-    assert abs(np.mean(vx**4) / np.mean(vx**2) ** 2 - 3.0) < 0.3
-
-
-def test_lattice_start():
-    box = Box(500, 16.0)  # phi = 0.51 -> fcc with 4 * 5^3 = 500 sites, gap 2.26 > 2a
-    eng = EDMD(box, ConstantRestitution(1.0))
-    eng.initialize(1.0, "lattice", seed=2)
-    s = eng.snapshot(0.0)
-    assert min_pair_distance(s.position, 16.0)[0] >= 2.0
-    eng.advance(5.0)
-    assert min_pair_distance(eng.snapshot(5.0).position, 16.0)[0] >= 2.0 * (1 - 1e-9)
-
-
 def test_determinism_same_bits_and_replicas_differ():
     def run():
         eng = EDMD(Box(300, 26.7), ConstantRestitution(0.8), replicas=3)
@@ -95,19 +70,6 @@ def test_determinism_same_bits_and_replicas_differ():
     assert np.array_equal(a.n_collisions, b.n_collisions)
     assert not np.allclose(a.position[0], a.position[1])
     assert len(set(a.n_collisions.tolist())) > 1
-
-
-def test_sampling_does_not_change_the_event_sequence():
-    def run(times):
-        eng = EDMD(Box(200, 23.4), ConstantRestitution(0.8), replicas=1)
-        eng.initialize(1.0, "random", seed=9)
-        samples = list(eng.sample(times))
-        return samples[-1]
-
-    coarse = run([40.0])
-    fine = run(np.linspace(0.0, 40.0, 401))
-    assert np.array_equal(coarse.position, fine.position)
-    assert np.array_equal(coarse.velocity, fine.velocity)
 
 
 def test_single_particle_reaches_t_end():

@@ -1,11 +1,14 @@
-"""Collision laws: bounds, monotonicity, the series' minimum, kernel = NumPy."""
+"""Collision laws: bounds, monotonicity, the series' minimum, kernel = NumPy = theory."""
 
 import numpy as np
 import pytest
 
 from gg_taichi.backend import ti
-from gg_taichi.engine import ConstantRestitution, ViscoelasticRestitution, restitution_law
-from gg_taichi.engine.restitution import VISCOELASTIC, restitution
+from gg_taichi.engine import ConstantRestitution, Regularization, ViscoelasticRestitution, restitution_law
+from gg_taichi.engine import restitution as rest
+from gg_taichi.engine.collision import CollisionRules, impact_restitution
+from gg_taichi.engine.restitution import VISCOELASTIC, law_parameters, restitution
+from gg_taichi.theory import restitution as theory
 
 
 def test_constant_law_bounds():
@@ -80,3 +83,57 @@ def test_fifth_root_to_the_last_bits_without_a_64_bit_pow():
     x = got[1:].astype(np.longdouble)
     rel = np.abs(x**5 / v[1:].astype(np.longdouble) - 1)
     assert float(rel.max()) < 5 * 1.2 * 2.0**-52, float(rel.max())
+
+
+def test_parameter_slots_hold_what_their_names_say():
+    law = ViscoelasticRestitution(0.158, 0.015)
+    p = law_parameters(law, Regularization(tc=1e-5, v_star=2e-3))
+    assert p.shape == (rest.N_PARAMS,)
+    assert p[rest.P_C1] == 0.158 and p[rest.P_C2] == 0.015
+    assert p[rest.P_X_STAR] == theory.viscoelastic_x_star(0.158, 0.015)
+    assert p[rest.P_EPS_MIN] == theory.viscoelastic_eps_min(0.158, 0.015) == law.eps_min
+    assert p[rest.P_V_STAR] == 2e-3 and p[rest.P_TC] == 1e-5
+    assert law.v_star == theory.viscoelastic_v_star(0.158, 0.015)
+    q = law_parameters(ConstantRestitution(0.8), Regularization())
+    assert q[rest.P_VALUE] == 0.8 and q[rest.P_V_STAR] == 0.0 and q[rest.P_TC] == 0.0
+    # no series minimum without c2: no cap on v^(1/5) (a finite stand-in in the field)
+    assert law_parameters(ViscoelasticRestitution(0.5, 0.0), Regularization())[rest.P_X_STAR] == rest.X_STAR_NONE
+
+
+class _LawState:
+    """The part of the engine's state the collision's eps reads: ``law_p`` (and t_last)."""
+
+    def __init__(self, params):
+        self.law_p = ti.field(ti.f64, shape=rest.N_PARAMS)
+        self.law_p.from_numpy(params)
+        self.t_last = ti.field(ti.f64, shape=(1, 1))
+
+
+@pytest.mark.parametrize("name, law, kw", [
+    ("constant", ConstantRestitution(0.8), dict(value=0.8)),
+    ("viscoelastic", ViscoelasticRestitution(0.158, 0.015), dict(c1=0.158, c2=0.015)),
+    ("viscoelastic", ViscoelasticRestitution(0.3, 0.0), dict(c1=0.3, c2=0.0)),
+], ids=["constant", "viscoelastic", "viscoelastic-c2=0"])
+@pytest.mark.parametrize("v_star", [None, 0.05, 1e3])
+def test_collision_eps_equals_the_theory_on_a_grid_of_speeds(name, law, kw, v_star):
+    """The kernel's eps of an impact (the law, then the v* rule: ``collision.impact_restitution``,
+    what ``collide`` applies) equals ``theory.restitution.restitution_coefficient``."""
+    reg = Regularization(v_star=v_star)
+    st = _LawState(law_parameters(law, reg))
+    rules = CollisionRules(kind=law.kind, v_star=v_star is not None)
+    v = np.concatenate([np.geomspace(1e-8, 1e8, 400), [0.049999, 0.05, 0.050001, 999.99, 1e3, 1000.01]])
+    vin = ti.field(ti.f64, shape=v.size)
+    vin.from_numpy(v)
+    out = ti.field(ti.f64, shape=v.size)
+
+    @ti.kernel
+    def k():
+        for i in range(v.size):
+            out[i] = impact_restitution(st, rules, 0, 0, 0, 0.0, vin[i])
+
+    k()
+    want = theory.restitution_coefficient(v, name, v_star=v_star, **kw)
+    np.testing.assert_allclose(out.to_numpy(), want, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(law(v), theory.restitution_coefficient(v, name, **kw), rtol=0, atol=0)
+    if v_star is not None:
+        assert np.all(out.to_numpy()[v < v_star] == 1.0) and np.any(want[v >= v_star] < 1.0)
