@@ -152,7 +152,7 @@ def _command(work, *, interrupted: str, os_error) -> int:
     stop (3), Taichi failing on a backend (2), an interrupt (130), and a file error (2, ``os_error(exc)``'s
     line). Anything else is a bug, and keeps its traceback."""
     from . import backend, harness, specs
-    from .engine.edmd import PlacementError
+    from .engine.placement import PlacementError
 
     try:
         code = work()

@@ -28,7 +28,8 @@ SAME_STATE_N, SAME_STATE_L, RECORD, REPLICAS = 64, 16.0, 100, 2
 def same_state():
     """(R = 2, N, 3) positions (fcc sites) and velocities, from NumPy alone: identical
     input on every backend."""
-    from gg_taichi.engine.edmd import Box, fcc_positions
+    from gg_taichi.engine.edmd import Box
+    from gg_taichi.engine.placement import fcc_positions
 
     box = Box(SAME_STATE_N, SAME_STATE_L)
     g = np.random.default_rng(2026)

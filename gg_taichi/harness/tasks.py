@@ -57,7 +57,7 @@ def engine_for(spec, replicas: int, **overrides):
     Only what the spec asks is compiled in: the TC model and the v* rule with
     ``restitution.tc`` / ``v_star``, the collision virial with ``output.invariants``.
     ``overrides``: further :class:`~gg_taichi.engine.EDMD` arguments (a study's
-    ``momentum_tolerance=None``, say).
+    ``momentum_tolerance=math.inf``, say: no drift removal).
     """
     from ..engine import EDMD, Box, Regularization, restitution_law
 

@@ -23,6 +23,7 @@ event-loop time of the child (compile excluded).
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -73,7 +74,7 @@ def measure(spec_yaml: str, threads: Optional[int]) -> dict:
 
     s = spec.system
     # the drift correction off: this study measures the round-off it would hide
-    eng = tasks.engine_for(spec, spec.replicas, momentum_tolerance=None)
+    eng = tasks.engine_for(spec, spec.replicas, momentum_tolerance=math.inf)
     eng.initialize(spec.initial.temperature, spec.initial.placement, spec.seed)
     eng.advance(0.0)  # compiles
     eng.stats.wall_s = 0.0

@@ -244,3 +244,32 @@ def test_cli_plain_sbm_spec_is_the_sbm_study_and_dt_is_sbm_only(tmp_path):
                            str(tmp_path / "g.nc"), "--dt", "0.1"], capture_output=True, text=True, timeout=300)
     lines = [l for l in proc.stderr.splitlines() if l.strip() and not l.startswith("[Taichi]")]
     assert proc.returncode == 2 and len(lines) == 1 and "--dt" in lines[0], proc.stderr
+
+
+def test_the_precision_study_runs_the_engine_without_drift_removal(monkeypatch):
+    """The study measures the momentum round-off that the engine's Galilean shift would hide."""
+    import math
+
+    from gg_taichi.harness import tasks
+    from gg_taichi.studies import precision
+
+    seen = {}
+
+    class Built(Exception):
+        pass
+
+    def engine_for(spec, replicas, **overrides):
+        seen.update(overrides)
+        raise Built
+
+    from gg_taichi import backend
+
+    monkeypatch.setattr(tasks, "engine_for", engine_for)
+    monkeypatch.setattr(backend, "init", lambda *a, **k: None)  # the engine is never built
+    text = "name: p\nsystem: {n_particles: 8, box_length: 12.0}\nrestitution: {law: constant, value: 1.0}\n" \
+           "sampling: {t_end: 1.0, log_samples: 3}\nseed: 1\nbackend: {arch: cpu}\n"
+    try:
+        precision.measure(text, 1)
+    except Built:
+        pass
+    assert seen.get("momentum_tolerance") == math.inf

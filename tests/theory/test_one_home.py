@@ -57,7 +57,7 @@ def test_enskog_collision_time(paper):
 
 def test_fcc_lattice(paper):
     from gg_taichi.engine import Box
-    from gg_taichi.engine.edmd import fcc_positions
+    from gg_taichi.engine.placement import fcc_positions
 
     geo = geometry.lattice_geometry(1000, 40.0, 1.0)
     assert geo.fcc_cells == geometry.fcc_cells(1000) == 7  # 4 * 7^3 = 1372 >= 1000 > 4 * 6^3
