@@ -9,7 +9,7 @@ NAMES  := $(basename $(notdir $(SPECS)))
 HARD   := $(basename $(notdir $(wildcard experiments/hard-cases/*.yaml)))
 DEFAULT_EXPERIMENT := fig2-constant-eps
 
-.PHONY: install test bench bench-gpu experiment experiments report sbm-speed-error hard-cases clean $(NAMES)
+.PHONY: install test test-fast bench bench-gpu experiment experiments report sbm-speed-error hard-cases clean $(NAMES)
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -19,8 +19,11 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)  ## the package and its dependencies, editable, in .venv
 
-test: $(STAMP)  ## the test suite (pytest exit 5, no tests, fails too)
+test: $(STAMP)  ## the whole test suite (pytest exit 5, no tests, fails too)
 	$(PY) -m pytest -q tests
+
+test-fast: $(STAMP)  ## the tests not marked slow: unit and known-answer tests, no long engine runs
+	$(PY) -m pytest -q -m "not slow" tests
 
 bench: $(STAMP)  ## engine speed: medians of 5 runs, JSON in bench-results/
 	$(PY) -m gg_taichi.bench.cpu --out bench-results/bench.json

@@ -45,6 +45,7 @@ def test_auto_falls_back_to_cpu_without_gpu():
     assert out.strip().splitlines()[-1] in ("cpu", "cuda", "vulkan", "metal")
 
 
+@pytest.mark.slow
 def test_f32_engine_runs_in_its_own_process():
     """precision f32 on request: the engine compiles and keeps spheres apart."""
     code = """
@@ -69,6 +70,7 @@ print("RESULT", eng.st.pos.dtype, int(s.n_collisions.min()), float(r.min()))
     assert float(line[3]) > 2.0 * (1 - 1e-5)  # f32 round-off at contact
 
 
+@pytest.mark.slow
 def test_auto_falls_back_past_a_gpu_that_cannot_run_the_engine():
     """A GPU backend that starts but fails the caller's probe (its first compile) is left
     with one stderr line naming it and why; the CPU runs.  An explicit arch: BackendError."""
@@ -90,6 +92,7 @@ def test_auto_falls_back_past_a_gpu_that_cannot_run_the_engine():
     assert ("cannot run the engine's kernels (no kernel for you)" in last) or ("not available" in last)
 
 
+@pytest.mark.slow
 def test_event_loop_that_does_nothing_is_a_backend_failure_not_a_collapse():
     """A launch that leaves replicas unfinished without popping its chunk of events (a
     broken kernel or a driver's silent loop cut-off) raises EventLoopFailure, exit 2."""

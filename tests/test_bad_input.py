@@ -14,6 +14,8 @@ import pytest
 
 from cli_spec import GOOD
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 #: run the CLI with Taichi's 64-bit-float check answering "no" (a backend without f64)
 NO_F64 = ("import sys, gg_taichi.backend as b; b._supports_f64 = lambda arch: False; "
           "from gg_taichi.cli import main; sys.exit(main(sys.argv[1:]))")

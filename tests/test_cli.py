@@ -10,6 +10,8 @@ import pytest
 
 from cli_spec import GOOD
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 
 def cli(*args, cwd=None, timeout=300):
     return subprocess.run([sys.executable, "-m", "gg_taichi.cli", *args], capture_output=True,

@@ -14,6 +14,8 @@ import pytest
 
 from gg_taichi import harness, report, specs
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 HARD = Path(__file__).resolve().parents[1] / "experiments" / "hard-cases"
 
 #: case -> (expected exit, checks that must pass)

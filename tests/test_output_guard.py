@@ -153,6 +153,7 @@ def test_report_refuses_a_foreign_index_beside_its_page(files, tmp_path):
     assert not (tmp_path / "r.html").exists()
 
 
+@pytest.mark.slow
 def test_report_replaces_its_own_earlier_report(files, tmp_path):
     for _ in range(2):  # the second run overwrites the first's page, JSON and index
         proc = cli("report", files / "my.nc", "-o", tmp_path / "r.html", "--json", tmp_path / "r.json")

@@ -73,6 +73,8 @@ def _load_yaml(text: str, source: str) -> Any:
         raise SpecError(f"{source}: YAML error: {_one_line(exc)}; fix the YAML", source=source) from None
     except RecursionError:
         raise SpecError(f"{source}: YAML nesting is too deep", source=source) from None
+    except ValueError as exc:  # PyYAML's scanner: an escape out of Unicode's range ("\U00110000"), say
+        raise SpecError(f"{source}: YAML error: {_one_line(exc)}; fix the escape in the YAML", source=source) from None
 
 
 # ----------------------------------------------------------------------------

@@ -7,6 +7,9 @@ import math
 from gg_taichi import report
 from gg_taichi.bench import cpu as bench
 from gg_taichi.theory import collision_time
+import pytest
+
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
 
 
 def test_bench_json_table_and_counts_agree_with_kinetic_theory(tmp_path, capsys):

@@ -10,6 +10,8 @@ import pytest
 
 from gg_taichi.bench import gpu as bench_gpu
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 
 def test_dry_run_on_the_cpu(tmp_path):
     out = tmp_path / "gpu.json"

@@ -12,6 +12,8 @@ import pytest
 
 from gg_taichi.engine import EDMD, Box, ConstantRestitution, prediction
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 
 def _run(n, box_length, eps, seed, t_end):
     eng = EDMD(Box(n, box_length), ConstantRestitution(eps), replicas=2, record_events=3000)

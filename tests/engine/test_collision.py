@@ -6,6 +6,8 @@ import pytest
 
 from gg_taichi.engine import EDMD, Box, ConstantRestitution, Regularization, ViscoelasticRestitution
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 
 def test_tc_model_makes_close_repeats_elastic():
     """Two spheres in a tiny box meet again sooner than tc: the repeat is elastic."""

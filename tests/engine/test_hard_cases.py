@@ -10,6 +10,8 @@ import pytest
 
 from gg_taichi.engine import EDMD, Box, CollapseError, ConstantRestitution, Regularization
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 SIGMA = 2.0  # sphere diameter (radius 1)
 
 

@@ -5,6 +5,8 @@ import pytest
 
 from gg_taichi.engine import EDMD, Box, ConstantRestitution, ViscoelasticRestitution
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 
 def min_pair_distance(position, box_length):
     """Smallest minimum-image distance over all pairs, per replica: (R,)."""

@@ -7,6 +7,8 @@ from gg_taichi.analysis import fit_haff
 from gg_taichi.engine import EDMD, Box, ConstantRestitution, ViscoelasticRestitution
 from gg_taichi.theory import collision_time, kinetic_parameters, viscoelastic_tau0
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 PAPER = Box(1000, 40.0)  # N = 1000, L = 40, a = 1, m = 1: phi = 0.0654
 
 

@@ -11,6 +11,7 @@ from gg_taichi.theory.geometry import fcc_cells, lattice_geometry
 from test_invariants import min_pair_distance
 
 
+@pytest.mark.slow
 def test_initial_state_exact_temperature_zero_momentum():
     box = Box(1000, 40.0)
     eng = EDMD(box, ConstantRestitution(0.8), replicas=3)
@@ -26,6 +27,7 @@ def test_initial_state_exact_temperature_zero_momentum():
     assert abs(np.mean(vx**4) / np.mean(vx**2) ** 2 - 3.0) < 0.3
 
 
+@pytest.mark.slow
 def test_lattice_start():
     box = Box(500, 16.0)  # phi = 0.51 -> fcc with 4 * 5^3 = 500 sites, gap 2.26 > 2a
     eng = EDMD(box, ConstantRestitution(1.0))
@@ -84,6 +86,7 @@ def test_a_single_sphere_always_fits():
     assert x.shape == (1, 3) and np.all((x > 0) & (x < 2.5))
 
 
+@pytest.mark.slow
 def test_jammed_random_placement_names_the_remedy():
     eng = EDMD(Box(100, 12.0), ConstantRestitution(1.0))  # phi = 0.24, jams with few attempts
     with pytest.raises(PlacementError, match="placement: lattice"):

@@ -10,6 +10,8 @@ import pytest
 from gg_taichi.engine import EDMD, Box, ConstantRestitution, ViscoelasticRestitution
 from reference_edmd import next_collisions
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 WINDOW = 100
 
 

@@ -11,6 +11,7 @@ from gg_taichi.engine.sampling import MOMENTUM_TOLERANCE, drifted_replicas, mome
 from gg_taichi.theory import kinetic_parameters
 
 
+@pytest.mark.slow
 def test_sampling_does_not_change_the_event_sequence():
     def run(times):
         eng = EDMD(Box(200, 23.4), ConstantRestitution(0.8), replicas=1)
@@ -24,6 +25,7 @@ def test_sampling_does_not_change_the_event_sequence():
     assert np.array_equal(coarse.velocity, fine.velocity)
 
 
+@pytest.mark.slow
 def test_momentum_tolerance_defaults_to_the_precision_and_inf_means_never():
     assert momentum_tolerance("f64") == 1e4 * 2.0**-52 == MOMENTUM_TOLERANCE["f64"]
     assert momentum_tolerance("f32", None) == 1e4 * 2.0**-23
@@ -51,6 +53,7 @@ def test_drift_is_flagged_beyond_the_tolerance_times_the_thermal_speed():
     assert drifted_replicas(moments, v_drift, n, math.inf).tolist() == [0, 0, 0]
 
 
+@pytest.mark.slow
 def test_deep_cooling_holds_haff_to_1e_minus_40():
     """The paper scene to T/T0 ~ 1e-40 (t = 4e21): local tau0 within 5 % of the fit."""
     kp = kinetic_parameters(1000, 40.0, 1.0, 1.0, 1.0, 0.8)

@@ -15,6 +15,8 @@ from gg_taichi import harness, specs
 from gg_taichi.harness import tasks
 from scenes import SMALL
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 
 def small(**changes):
     spec = specs.parse_spec(SMALL)

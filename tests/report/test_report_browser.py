@@ -22,6 +22,8 @@ from report_synthetic import BENCH, clustered_dataset, sbm_dataset, study_datase
 
 from gg_taichi import report
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 CHROMIUM = shutil.which("chromium")
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run",
          "--disable-dev-shm-usage", "--hide-scrollbars"]

@@ -12,6 +12,8 @@ from scenes import haff_small, run
 
 from gg_taichi import report
 
+pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+
 SCENE = haff_small()
 
 

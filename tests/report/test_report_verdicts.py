@@ -78,6 +78,7 @@ def checks_of(path_or_ds):
     return {c.name: c for c in report.run_checks(ds)}
 
 
+@pytest.mark.slow
 def test_a_correct_two_replica_run_is_inconclusive_not_failed(two_replicas, tmp_path):
     checks = checks_of(two_replicas)
     assert not [c for c in checks.values() if c.verdict == "fail"], checks
@@ -101,6 +102,7 @@ def _corrupt(path, tmp_path, **changes):
     return out
 
 
+@pytest.mark.slow
 def test_a_corrupted_two_replica_run_still_fails(two_replicas, tmp_path):
     # T ~ t^-1 instead of Haff's t^-2: tau0 far beyond even the 236-sigma tolerance
     bad = _corrupt(two_replicas, tmp_path, temperature=lambda ds: np.sqrt(ds.temperature))
@@ -113,6 +115,7 @@ def test_a_corrupted_two_replica_run_still_fails(two_replicas, tmp_path):
     assert checks_of(bad)["nonergodic"].verdict == "fail"
 
 
+@pytest.mark.slow
 def test_velocity_correlations_far_from_every_candidate_never_pass(two_replicas, tmp_path):
     # the decay of <v(0).v(t)> sets beta: stretch the time axis of the velocities by 3 (beta / 3)
     good = checks_of(two_replicas)["tau-v-candidate"]
@@ -151,6 +154,7 @@ def _with_expect(ds, expect=True):
     return ds
 
 
+@pytest.mark.slow
 def test_a_stopped_run_is_incomplete_and_fails_strict(tmp_path):
     ds = elastic_dataset(complete=False, reason=COLLAPSE)
     checks = list(report.run_checks(ds))

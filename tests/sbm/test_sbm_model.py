@@ -31,6 +31,7 @@ def z(measured, expected, samples):
     return (measured - expected) / se
 
 
+@pytest.mark.slow
 def test_msd_and_velocity_correlation_against_theory():
     """M = 1e5 walkers, ultraslow law: <R^2>, <v^2> and <v(t1) v(t2)> within 4 sigma."""
     times = np.array([0.5, 5.0, 20.0, 100.0, 400.0])
@@ -152,6 +153,7 @@ def test_step_schedule_hits_every_output_and_grows():
     np.testing.assert_array_equal(step_schedule(2.0, 3.0), [2.0, 3.0])  # no cap: one step
 
 
+@pytest.mark.slow
 def test_sbm_dataset_through_the_harness_and_report(tmp_path):
     import xarray as xr
 

@@ -129,3 +129,9 @@ def test_no_scipy_import_to_load_and_validate():
     )
     subprocess.run([sys.executable, "-c", code], check=True)
 
+
+
+def test_an_escape_out_of_unicode_is_one_line_not_a_traceback():
+    # found by the fuzz test: PyYAML's scanner raises a bare ValueError for "\U00110000"
+    with pytest.raises(SpecError, match=r"YAML error: chr\(\) arg not in range.*fix the escape"):
+        parse_spec('name: x\ndescription: "\\U00110000"\nseed: 1\nsampling: {t_end: 1.0}\n')

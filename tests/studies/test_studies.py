@@ -1,5 +1,6 @@
 """The SBM speed-against-error study: dataset, exact at the floor, Euler first order."""
 
+import pytest
 import xarray as xr
 
 from gg_taichi import report, specs, studies
@@ -15,6 +16,7 @@ backend: {arch: cpu}
 """
 
 
+@pytest.mark.slow
 def test_study_dataset_and_checks(tmp_path):
     out = studies.sbm_speed_error(specs.parse_spec(SPEC), [0.1, 0.2, 0.4, 0.8], tmp_path / "s.nc",
                                   log=lambda m: None)
@@ -85,6 +87,7 @@ def assert_schema(ds, study, default):
     assert doc["study"] == study
 
 
+@pytest.mark.slow
 def test_ensemble_error_floor_scales_as_inverse_sqrt_of_ensemble(tmp_path):
     """Jackknife SEs of tau0 and of the TAMSD exponent fall as (N R)^-1/2; errors within floors.
 
@@ -127,6 +130,7 @@ def test_ensemble_study_refuses_a_window_without_lags(tmp_path):
         run_file(tmp_path, doc)
 
 
+@pytest.mark.slow
 def test_precision_f32_drifts_more_than_f64_at_eps_1(tmp_path):
     """Elastic gas: f64 keeps T to round-off, f32 drifts by orders of magnitude more; no overlaps."""
     scene = dict(PAPER, system={"n_particles": 250, "box_length": 25.198421}, replicas=2,
@@ -144,6 +148,7 @@ def test_precision_f32_drifts_more_than_f64_at_eps_1(tmp_path):
     assert np.all(np.isnan(ds.err_tau0.values))  # no Haff law at eps = 1
 
 
+@pytest.mark.slow
 def test_tamsd_grid_coarser_costs_less_and_errs_more(tmp_path):
     scene = dict(PAPER, system={"n_particles": 250, "box_length": 25.198421}, replicas=2,
                  sampling={"t_end": 2048.0, "log_samples": 20, "uniform_dt": 1.0})
@@ -229,6 +234,7 @@ def test_shipped_study_specs_load(name):
     assert f"experiments/studies/{name}.yaml" in makefile or "experiments/studies/$@.yaml" in makefile
 
 
+@pytest.mark.slow
 def test_cli_plain_sbm_spec_is_the_sbm_study_and_dt_is_sbm_only(tmp_path):
     sbm = write_study(tmp_path, yaml.safe_load(SPEC.replace("n_particles: 4000", "n_particles: 500")
                                                .replace("t_end: 60.0", "t_end: 8.0")

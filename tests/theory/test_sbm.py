@@ -133,6 +133,7 @@ def test_normal_diffusion_limit_alpha_1():
 
 
 # ------------------------------------------------------------------ TAMSD
+@pytest.mark.slow
 def test_tamsd_against_brute_force_triple_integral():
     d, t = 2.0, 8.0
     c = lambda t1, t2: sbm_velocity_correlation(t1, t2, *SMALL, alpha=1 / 6)

@@ -75,7 +75,9 @@ def _cases():
             for h in ("1e-3 tau_v", "1 tau_v", "10 tau0", "1e3 tau0"):
                 if name == "power-1.5" and h == "1e3 tau0":
                     continue  # 10^5-10^6 relaxation times in one step: a reference beyond reach
-                yield pytest.param(name, law, t1, h, id=f"{name}-t1={t1:g}-{h.replace(' ', '')}")
+                slow = (name, t1, h) == ("power-1.5", 5000.0, "10 tau0")  # a 10 s reference (2^20 substeps)
+                yield pytest.param(name, law, t1, h, id=f"{name}-t1={t1:g}-{h.replace(' ', '')}",
+                                   marks=[pytest.mark.slow] if slow else [])
 
 
 @pytest.mark.parametrize("name, law, t1, h", list(_cases()))
