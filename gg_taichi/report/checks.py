@@ -18,6 +18,7 @@ import numpy as np
 
 from ..analysis import fit_haff, fit_log_law, fit_power_law, fit_tamsd_model, fit_velocity_decay, log_msd_slope
 from ..analysis.resampling import mean_sem, sigma_level, slope_jackknife, t_quantile
+from ..theory import initial_diffusivity, msd_log_slope
 from ..theory import tamsd as theory_tamsd
 from .common import (
     Check,
@@ -183,7 +184,7 @@ def check_log_msd(ds, spec, kp, hom) -> Check:
     if gate:
         return gate
     s = log_msd_slope(t, R2, t_min=t_min)
-    cands = {n: 6 * v * spec.initial.temperature / spec.system.mass * kp.tau0
+    cands = {n: msd_log_slope(kp.tau0, initial_diffusivity(spec.initial.temperature, v, spec.system.mass))
              for n, v in kp.tau_v_candidates.items()}
     supported, _ = supported_tau_v(ds, kp)
     # the candidate the velocity correlations support; without velocities the nearest one

@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import specs as specs_mod
 from ..analysis.resampling import sigma_level, student_t_levels
-from ..theory import collision_time, kinetic_parameters, viscoelastic_tau0
+from ..theory import collision_time, initial_diffusivity, kinetic_parameters, velocity_time, viscoelastic_tau0
 
 #: a check's verdicts; "inconclusive": the data are valid but too few replicas or samples to decide
 VERDICTS = ("pass", "fail", "inconclusive", "not applicable")
@@ -98,8 +98,8 @@ def visco(spec):
     s, T0 = spec.system, spec.initial.temperature
     tau_c = float(collision_time(s.n_particles, s.box_length, s.radius, s.mass, T0))
     tau0 = float(viscoelastic_tau0(s.n_particles, s.box_length, s.radius, s.mass, T0, spec.restitution.c1))
-    tau_v = 1.5 * tau_c
-    return ViscoParameters(tau_c, tau0, tau_v, T0 * tau_v / s.mass)
+    tau_v = velocity_time(tau_c)
+    return ViscoParameters(tau_c, tau0, tau_v, initial_diffusivity(T0, tau_v, s.mass))
 
 
 MAX_REPLICAS_ADVISED = 4096

@@ -69,18 +69,20 @@ def fig_temperature(ds, spec, kp, vp, checks=None):
     T0 = spec.initial.temperature
     fig, (a, b) = plt.subplots(2, 1, figsize=(6.4, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
     Tm, Te = errorbar(a, t, T, label="EDMD (bars: 1 SE over replicas)")
-    law, tau0 = None, None
+    law = None
     if kp is not None:
-        tau0, law = kp.tau0, theory.haff_temperature(t, T0, kp.tau0)
+        law = theory.haff_temperature(t, T0, kp.tau0)
         a.plot(t, law, "r-", label=rf"Haff, Eq. 1 ($\tau_0$ = {kp.tau0:.3g}, kinetic theory)")
         tl = t[t >= kp.tau0]  # long-time laws: drawn for t >= tau0
-        a.plot(tl, T0 * (tl / kp.tau0) ** (-5.0 / 3.0), "c:", lw=1, label=r"$t^{-5/3}$ (viscoelastic law, reference)")
+        a.plot(tl, theory.viscoelastic_temperature_long_time(tl, T0, kp.tau0), "c:", lw=1,
+               label=r"$t^{-5/3}$ (viscoelastic law, reference)")
         what = "Haff's law"
     elif vp is not None:
-        tau0, law = vp.tau0, theory.viscoelastic_temperature(t, T0, vp.tau0)
+        law = theory.viscoelastic_temperature(t, T0, vp.tau0)
         a.plot(t, law, "r-", label=rf"$T_0(1+t/\tau_0)^{{-5/3}}$ ($\tau_0$ = {vp.tau0:.3g}, leading order in $c_1$)")
         tl = t[t >= vp.tau0]
-        a.plot(tl, T0 * (tl / vp.tau0) ** -2.0, "c:", lw=1, label=r"$t^{-2}$ (Haff's long-time law, reference)")
+        a.plot(tl, theory.haff_temperature_long_time(tl, T0, vp.tau0), "c:", lw=1,
+               label=r"$t^{-2}$ (Haff's long-time law, reference)")
         what = "the viscoelastic t^(-5/3) law"
     else:
         a.axhline(T0, color="r", label=r"$T_0$ (elastic: constant)")
@@ -179,9 +181,8 @@ def fig_msd_elastic(ds, spec):
     k = finite_times(ds) + 1
     t = _msd_axes(ax, ds, k)
     s, T0 = spec.system, spec.initial.temperature
-    tau_v = 1.5 * float(collision_time(s.n_particles, s.box_length, s.radius, s.mass, T0))
-    D = T0 * tau_v / s.mass
-    ax.plot(t, 6 * D * (t - tau_v * -np.expm1(-t / tau_v)), "r-", lw=1,
+    tau_v = theory.velocity_time(float(collision_time(s.n_particles, s.box_length, s.radius, s.mass, T0)))
+    ax.plot(t, theory.elastic_msd(t, tau_v, theory.initial_diffusivity(T0, tau_v, s.mass)), "r-", lw=1,
             label=r"$6D[t-\tau_v(1-e^{-t/\tau_v})]$, Enskog $D=T_0\tau_v/m$")
     ax.set(xscale="log", yscale="log", xlabel=r"time $t$, lag $\Delta$ [time]", ylabel=r"MSD [length$^2$]")
     ax.legend(fontsize=7)
@@ -297,12 +298,12 @@ def fig_velocity(ds, spec, kp, vp, checks=None):
     tt = t[t > 0]
     if kp is not None:
         for name, tv in kp.tau_v_candidates.items():
-            c = theory.velocity_correlation(0.0, tt, kp.tau0, tv, spec.initial.temperature * tv / spec.system.mass)
+            c = theory.velocity_correlation(0.0, tt, kp.tau0, tv,
+                                            theory.initial_diffusivity(spec.initial.temperature, tv, spec.system.mass))
             ax.plot(tt, c / (spec.initial.temperature / spec.system.mass), lw=1, label=rf"Eq. 5, $\tau_v$ {name}")
         law = "Eq. 5, C(0,t)/C(0,0) = (1 + t/tau0)^(-beta-1)"
     elif vp is not None:
-        x = 1 + tt / vp.tau0
-        ax.plot(tt, x ** (-5 / 6) * np.exp(-6 * vp.tau0 * (x ** (1 / 6) - 1) / vp.tau_v0), "r-", lw=1,
+        ax.plot(tt, theory.viscoelastic_velocity_correlation(tt, vp.tau0, vp.tau_v0), "r-", lw=1,
                 label=r"$\sqrt{T/T_0}\,e^{-\tau(t)/\tau_v}$, $\tau = 6\tau_0[(1+t/\tau_0)^{1/6}-1]$")
         law = "the rescaled-time exponential of the viscoelastic clock (Eq. 5's analogue)"
     else:

@@ -4,7 +4,7 @@ the report reads it without importing Taichi."""
 
 from dataclasses import dataclass
 
-from ..theory.kinetic import collision_time, kinetic_parameters
+from ..theory.kinetic import collision_time, initial_diffusivity, kinetic_parameters, velocity_time
 from ..theory.sbm import sbm_diffusivity, sbm_tau_v
 from ..theory.viscoelastic import viscoelastic_tau0
 
@@ -47,7 +47,7 @@ def law_from_spec(sbm) -> SbmLaw:
                                 tau_v_factor=sbm.tau_v or "sonine")
         return SbmLaw(kp.D0, kp.tau0, kp.tau_v0, 0.0)
     tau_c = collision_time(s.n_particles, s.box_length, s.radius, s.mass, i.temperature)
-    tau_v0 = 1.5 * tau_c
-    return SbmLaw(i.temperature * tau_v0 / s.mass,
+    tau_v0 = velocity_time(tau_c)
+    return SbmLaw(initial_diffusivity(i.temperature, tau_v0, s.mass),
                   viscoelastic_tau0(s.n_particles, s.box_length, s.radius, s.mass, i.temperature, r.c1),
                   tau_v0, 1.0 / 6.0)

@@ -14,14 +14,15 @@ from ..lazy import exports
 #: kinetic theory, restitution: NumPy only) does not import SciPy, which the closed forms need
 #: (an f32 spec's guard reads Haff's law from `constant`, and does)
 _EXPORTS = {
-    "constant": ("ballistic_correlation", "c_beta", "diffusivity", "haff_temperature", "msd",
-                 "msd_ballistic", "msd_long_time", "rescaled_time", "tamsd", "tamsd_asymptote",
-                 "tamsd_sbm_part", "tamsd_sbm_part_asymptote", "tamsd_xi", "velocity_correlation"),
+    "constant": ("ballistic_correlation", "c_beta", "diffusivity", "haff_temperature", "haff_temperature_long_time",
+                 "msd", "msd_ballistic", "msd_log_slope", "msd_long_time", "rescaled_time", "tamsd",
+                 "tamsd_asymptote", "tamsd_sbm_part", "tamsd_sbm_part_asymptote", "tamsd_xi",
+                 "velocity_correlation"),
     "geometry": ("PHI_CLOSE_PACKING", "LatticeGeometry", "fcc_cells", "lattice_geometry",
                  "number_density", "volume_fraction"),
     "kinetic": ("TAU_V_FACTORS", "KineticParameters", "carnahan_starling_chi", "carnahan_starling_z",
-                "collision_time", "haff_time", "kinetic_parameters", "sonine_a2", "tau_v_candidates",
-                "virial_compressibility"),
+                "collision_time", "elastic_msd", "haff_time", "initial_diffusivity", "kinetic_parameters",
+                "sonine_a2", "tau_v_candidates", "velocity_time", "virial_compressibility"),
     "restitution": ("restitution_coefficient", "viscoelastic_eps_min", "viscoelastic_restitution",
                     "viscoelastic_v_star"),
     "sbm": ("sbm_diffusivity", "sbm_msd", "sbm_tamsd", "sbm_tau_v", "sbm_velocity_correlation",
@@ -32,7 +33,8 @@ _EXPORTS = {
                      "viscoelastic_msd", "viscoelastic_msd_long_time", "viscoelastic_rescaled_time",
                      "viscoelastic_tamsd", "viscoelastic_tamsd_sbm_asymptote",
                      "viscoelastic_tamsd_sbm_part", "viscoelastic_tamsd_xi", "viscoelastic_tau0",
-                     "viscoelastic_temperature", "viscoelastic_temperature_long_time"),
+                     "viscoelastic_temperature", "viscoelastic_temperature_long_time",
+                     "viscoelastic_velocity_correlation"),
 }
 _HOME = {name: module for module, names in _EXPORTS.items() for name in names}
 

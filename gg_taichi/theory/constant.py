@@ -123,13 +123,23 @@ def msd_ballistic(t, tau_v0, D0):
     return _out(3.0 * D0 * np.asarray(t, dtype=float) ** 2 / tau_v0)
 
 
+def haff_temperature_long_time(t, T0, tau0):
+    """Long-time limit of Eq. (1), t >> tau0: T ~ T0 (t/tau0)^-2."""
+    return _out(T0 * (np.asarray(t, dtype=float) / tau0) ** -2.0)
+
+
+def msd_log_slope(tau0, D0):
+    """Slope of Eq. (6) against ln t for t >> tau0: d<R^2>/d ln t = 6 D0 tau0 (length^2)."""
+    return 6.0 * D0 * tau0
+
+
 def msd_long_time(t, tau0, D0):
     """Long-time limit of Eq. (6), t >> tau0: <R^2> ~ 6 D0 tau0 log(t/tau0).
 
     The exact Eq. (6) minus this tends to -6 D0 tau_v0 (a constant), so the ratio tends
     to 1 only logarithmically.
     """
-    return _out(6.0 * D0 * tau0 * np.log(np.asarray(t, dtype=float) / tau0))
+    return _out(msd_log_slope(tau0, D0) * np.log(np.asarray(t, dtype=float) / tau0))
 
 
 # --------------------------------------------------------------------------- S1-S9

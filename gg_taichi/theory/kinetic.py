@@ -91,9 +91,26 @@ def haff_time(tau_c0, restitution, sonine=True):
     return 1.0 / rate
 
 
+def velocity_time(tau_c0):
+    """The paper's velocity-correlation time, Eq. (2): tau_v(0) = 3 tau_c(0) / 2 (elastic Enskog)."""
+    return 1.5 * tau_c0
+
+
+def initial_diffusivity(temperature, tau_v0, mass):
+    """Eq. (2) at t = 0: D0 = T0 tau_v(0) / m (length^2/time)."""
+    return temperature * tau_v0 / mass
+
+
+def elastic_msd(t, tau_v, diffusivity):
+    """MSD of a tagged particle of the elastic gas (Ornstein-Uhlenbeck velocity, constant T):
+    <R^2(t)> = 6 D [t - tau_v (1 - e^(-t/tau_v))]; ballistic (3T/m) t^2, then 6 D t."""
+    t = np.asarray(t, dtype=float)
+    return 6 * diffusivity * (t - tau_v * -np.expm1(-t / tau_v))
+
+
 def tau_v_candidates(tau_c0, restitution):
     """All candidate velocity-correlation times tau_v(0) = 3 tau_c(0)/2 * factor (dict name -> value)."""
-    base = 1.5 * tau_c0
+    base = velocity_time(tau_c0)
     return {name: base * f(restitution) for name, f in TAU_V_FACTORS.items()}
 
 
@@ -146,7 +163,7 @@ def kinetic_parameters(n_particles, box_length, radius, mass, temperature, resti
     return KineticParameters(
         phi=phi, chi=float(carnahan_starling_chi(phi)), tau_c0=tau_c0, tau0=tau0,
         tau0_maxwell=float(haff_time(tau_c0, eps, sonine=False)), a2=float(sonine_a2(eps)),
-        tau_v0=tau_v0, D0=float(temperature) * tau_v0 / mass, beta=tau0 / tau_v0,
+        tau_v0=tau_v0, D0=initial_diffusivity(float(temperature), tau_v0, mass), beta=tau0 / tau_v0,
         tau_v_factor=tau_v_factor, tau_v0_paper=float(cands["paper"]),
         tau_v0_enskog_inelastic=float(cands["enskog-inelastic"]),
         tau_v0_sonine=float(cands["sonine"]),

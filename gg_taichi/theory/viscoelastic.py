@@ -51,6 +51,14 @@ def viscoelastic_temperature_long_time(t, T0, tau0):
     return _out(T0 * (np.asarray(t, dtype=float) / tau0) ** (-5.0 / 3.0))
 
 
+def viscoelastic_velocity_correlation(t, tau0, tau_v0):
+    """Normalised velocity autocorrelation from t1 = 0 of the viscoelastic gas, C(0, t)/C(0, 0) =
+    sqrt(T(t)/T0) exp(-tau(t)/tau_v0) with T ~ (1+t/tau0)^(-5/3) and the clock tau(t) =
+    6 tau0 [(1+t/tau0)^(1/6) - 1] (the analogue of Eq. 5; tau_v0 = 3 tau_c(0)/2)."""
+    x = 1.0 + np.asarray(t, dtype=float) / tau0
+    return _out(x ** (-5 / 6) * np.exp(-6 * tau0 * (x ** (1 / 6) - 1) / tau_v0))
+
+
 def viscoelastic_rescaled_time(t, tau0):
     """Paper's rescaled time tau = 6 tau0^(5/6) t^(1/6) (time; long-time form of d tau = sqrt(T/T0) dt)."""
     return _out(6.0 * tau0 ** (5.0 / 6.0) * np.asarray(t, dtype=float) ** (1.0 / 6.0))

@@ -204,3 +204,12 @@ def test_notes_values_at_t_1e5():
 def test_quadrature_warnings_are_errors():
     with pytest.raises(integrate.IntegrationWarning):
         _quad(lambda x: 1.0 / x, 0.0, 1.0, 0.0)
+
+
+def test_long_time_forms_of_haff_and_of_the_log_msd():
+    from gg_taichi.theory import haff_temperature, haff_temperature_long_time, msd_log_slope, msd_long_time
+
+    t = np.array([1e6, 1e7])
+    assert haff_temperature_long_time(t, 2.0, 10.0) == pytest.approx(haff_temperature(t, 2.0, 10.0), rel=3e-5)
+    slope = (msd_long_time(1e6, 10.0, 0.3) - msd_long_time(1e5, 10.0, 0.3)) / np.log(10.0)
+    assert msd_log_slope(10.0, 0.3) == pytest.approx(slope, rel=1e-12) == 6 * 0.3 * 10.0

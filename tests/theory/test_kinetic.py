@@ -89,3 +89,15 @@ def test_tau_v_candidates_and_choice(kp):
 def test_parameters_are_frozen(kp):
     with pytest.raises(Exception):
         kp.tau0 = 1.0
+
+
+def test_velocity_time_diffusivity_and_the_elastic_msd():
+    from gg_taichi.theory import elastic_msd, initial_diffusivity, velocity_time
+
+    assert velocity_time(2.0) == 3.0  # Eq. 2: tau_v(0) = 3 tau_c(0) / 2
+    assert initial_diffusivity(1.5, 3.0, 0.5) == 9.0  # D0 = T0 tau_v / m
+    tau_v, D = 3.0, 9.0
+    t = np.array([1e-4, 1e-3])
+    assert elastic_msd(t, tau_v, D) == pytest.approx(3 * D / tau_v * t**2, rel=1e-3)  # ballistic (3 T/m) t^2
+    t = np.array([1e4, 1e5])
+    assert elastic_msd(t, tau_v, D) == pytest.approx(6 * D * (t - tau_v), rel=1e-12)  # diffusive 6 D (t - tau_v)

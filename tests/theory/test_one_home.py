@@ -120,3 +120,19 @@ def test_the_report_and_the_analysis_share_one_error_estimate():
     assert checks.mean_sem is figures.mean_sem is plotting.mean_sem is resampling.mean_sem
     assert common.sigma_level is resampling.sigma_level
     assert stability.carnahan_starling_z is kinetic.carnahan_starling_z
+
+
+def test_velocity_time_and_diffusivity_of_the_report_and_the_sbm():
+    from gg_taichi.report.common import visco
+    from gg_taichi.sbm.law import law_from_spec
+
+    spec = specs.parse_spec(VISCO)
+    tau_c = kinetic.collision_time(512, 30.0, 1.0, 1.0, 1.0)
+    vp = visco(spec)
+    assert vp.tau_v0 == kinetic.velocity_time(tau_c) == 1.5 * tau_c
+    assert vp.D0 == kinetic.initial_diffusivity(1.0, vp.tau_v0, 1.0)
+    sbm = specs.parse_spec("name: s\nmodel: sbm\nsbm: {n_particles: 10, law: from_edmd, edmd: {system: {n_particles: 512, "
+                           "box_length: 30.0}, restitution: {law: viscoelastic, c1: 0.1, c2: 0.004}}}\n"
+                           "sampling: {t_end: 10.0}\nseed: 1\n")
+    law = law_from_spec(sbm.sbm)
+    assert (law.tau_v0, law.D0, law.alpha) == (vp.tau_v0, vp.D0, 1.0 / 6.0)

@@ -162,3 +162,19 @@ def test_lag_slope_between_the_bounds():
     slope = np.diff(np.log(y)) / np.diff(np.log(ds))
     assert np.all(np.diff(slope) < 0)
     assert slope[0] == pytest.approx(7 / 6, abs=0.1) and slope[-1] == pytest.approx(1.0, abs=0.1)
+
+
+def test_viscoelastic_velocity_correlation_is_sqrt_T_times_the_clock_exponential():
+    from gg_taichi.theory import viscoelastic_temperature, viscoelastic_velocity_correlation
+
+    tau0, tau_v0 = 20.0, 1.5
+    assert viscoelastic_velocity_correlation(0.0, tau0, tau_v0) == pytest.approx(1.0, rel=1e-15)
+    t = np.geomspace(1e-2, 1e3, 30)
+    def clock(t):  # the rescaled time, d tau = sqrt(T/T0) dt with T ~ (1+t/tau0)^(-5/3)
+        return 6 * tau0 * ((1 + t / tau0) ** (1 / 6) - 1)
+
+    h = 1e-5 * t
+    assert (clock(t + h) - clock(t - h)) / (2 * h) == pytest.approx(np.sqrt(viscoelastic_temperature(t, 1.0, tau0)),
+                                                                    rel=1e-6)  # round-off of the difference
+    expected = np.sqrt(viscoelastic_temperature(t, 1.0, tau0)) * np.exp(-clock(t) / tau_v0)
+    assert viscoelastic_velocity_correlation(t, tau0, tau_v0) == pytest.approx(expected, rel=1e-12)
