@@ -110,9 +110,10 @@ def test_interrupted_run_leaves_no_broken_file(tmp_path, sig):
                .replace("{t_end: 5.0, log_samples: 5}", "{t_end: 2000.0, log_samples: 5, uniform_dt: 0.01}")
     spec = write(tmp_path, long)
     out_dir = tmp_path / "out"
+    # SIGINT as from a terminal: a shell starts background jobs with SIGINT ignored, and a child inherits that
     p = subprocess.Popen([sys.executable, "-m", "gg_taichi.cli", "run", str(spec), "-o",
                           str(out_dir / "long.nc"), "--no-progress"], stderr=subprocess.PIPE, text=True,
-                         stdin=subprocess.DEVNULL)
+                         stdin=subprocess.DEVNULL, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while not any(out_dir.glob(".long.nc.tmp-*")) and time.time() < deadline and p.poll() is None:
         time.sleep(0.1)
