@@ -35,3 +35,18 @@ def run(spec_text: str, out):
 
     harness.run_spec(specs.parse_spec(spec_text), out, progress=False, log=lambda m: None)
     return out
+
+
+def sbm_ultraslow(name: str, n_particles: int, t_end: float, log_samples: int, uniform_dt: float, replicas: int,
+                  seed: int) -> str:
+    """The ultraslow SBM (D0 = 2, tau0 = 25, tau_v0 = 2, exact integrator, dt cap 0.1) to t_end, with a uniform
+    grid to t_end: the SBM's own checks and the SBM study's small scene."""
+    return f"""
+name: {name}
+model: sbm
+sbm: {{n_particles: {n_particles}, law: ultraslow, D0: 2.0, tau0: 25.0, tau_v0: 2.0, integrator: exact, dt: 0.1}}
+sampling: {{t_end: {t_end}, log_samples: {log_samples}, uniform_dt: {uniform_dt}, uniform_t_max: {t_end}}}
+replicas: {replicas}
+seed: {seed}
+backend: {{arch: cpu}}
+"""

@@ -5,6 +5,7 @@ import pytest
 
 from gg_taichi import specs
 from gg_taichi.harness import tasks
+from scenes import sbm_ultraslow
 from gg_taichi.sbm import SBM, SbmLaw, step_constants, step_schedule
 from gg_taichi.theory import sbm_msd, sbm_tamsd, sbm_velocity_correlation, sbm_velocity_variance
 
@@ -159,15 +160,7 @@ def test_sbm_dataset_through_the_harness_and_report(tmp_path):
 
     from gg_taichi import harness, report
 
-    spec = specs.parse_spec("""
-name: sbm-report
-model: sbm
-sbm: {n_particles: 2000, law: ultraslow, D0: 2.0, tau0: 25.0, tau_v0: 2.0, integrator: exact, dt: 0.1}
-sampling: {t_end: 200.0, log_samples: 12, uniform_dt: 1.0, uniform_t_max: 200.0}
-replicas: 8
-seed: 9
-backend: {arch: cpu}
-""")
+    spec = specs.parse_spec(sbm_ultraslow("sbm-report", 2000, 200.0, 12, 1.0, replicas=8, seed=9))
     out = tmp_path / "s.nc"
     harness.run_spec(spec, out, progress=False, log=lambda m: None)
     ds = xr.open_dataset(out)

@@ -3,17 +3,11 @@
 import pytest
 import xarray as xr
 
+from scenes import sbm_ultraslow
+
 from gg_taichi import report, specs, studies
 
-SPEC = """
-name: study-small
-model: sbm
-sbm: {n_particles: 4000, law: ultraslow, D0: 2.0, tau0: 25.0, tau_v0: 2.0, integrator: exact, dt: 0.1}
-sampling: {t_end: 60.0, log_samples: 8, uniform_dt: 0.8, uniform_t_max: 60.0}
-replicas: 2
-seed: 11
-backend: {arch: cpu}
-"""
+SPEC = sbm_ultraslow("study-small", 4000, 60.0, 8, 0.8, replicas=2, seed=11)
 
 
 @pytest.mark.slow
