@@ -30,6 +30,7 @@ from .common import (
     not_applicable,
     remedy_text,
     replicas_until,
+    sampled_temperature,
     with_note,
 )
 
@@ -81,8 +82,7 @@ def check_haff_local(ds, spec, kp, hom) -> Check:
     name = "haff-local-tau0"
     if kp is None:
         return not_applicable(name, "Haff's law is for constant eps < 1")
-    k = finite_times(ds) + 1
-    t, T = ds.time.values[:k], ds.temperature.values[:, :k]
+    t, T = sampled_temperature(ds)
     T0 = spec.initial.temperature
     if np.nanmean(T[:, -1]) > 1e-2 * T0:
         return not_applicable(name, f"not a deep-cooling run: T(t_end)/T0 = {np.nanmean(T[:, -1]) / T0:.3g} "
@@ -289,8 +289,7 @@ def check_visco_cooling(ds, spec, vp, hom) -> Check:
     name = "visco-cooling"
     if vp is None:
         return not_applicable(name, "the t^(-5/3) law is for viscoelastic restitution")
-    k = finite_times(ds) + 1
-    t, T = ds.time.values[:k], ds.temperature.values[:, :k]
+    t, T = sampled_temperature(ds)
     t_lo, t_hi = 30 * vp.tau0, hom.limit(float(t[-1]))
     m = (t >= t_lo) & (t <= t_hi)
     if m.sum() < 5:

@@ -176,3 +176,9 @@ def finite_times(ds):
     T = ds.temperature.values
     ok = np.all(np.isfinite(T), axis=0)
     return int(np.nonzero(ok)[0].max()) if ok.any() else -1
+
+
+def sampled_temperature(ds):
+    """(t (n,), T (R, n)) on the log grid up to the last sample finite in every replica, t = 0 included."""
+    k = finite_times(ds) + 1
+    return ds.time.values[:k], ds.temperature.values[:, :k]

@@ -7,14 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from gg_taichi.analysis import (
-    aging,
-    amplitude_scatter,
-    eb_parameter,
-    ergodicity_breaking,
-    log_spaced_steps,
-    tamsd,
-)
+from gg_taichi.analysis import aging, amplitude_scatter, eb_parameter, ergodicity_breaking, log_spaced_steps, tamsd
 
 
 def direct_tamsd(x, m, k):
