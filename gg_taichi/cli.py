@@ -118,8 +118,12 @@ def main(argv=None) -> int:
     except specs.SpecError as exc:
         return _fail(str(exc))
     if args.command == "check":
+        from .harness.estimate import estimate
+
         for run in specs.expand_sweep(spec):
             print(f"ok: {run.name} ({run.model}, {run.replicas} replicas, hash {specs.spec_hash(run)[:12]})")
+            for line in estimate(run).lines():
+                print(f"  {line}")
         return EXIT_OK
     return _run(spec, args, sys.argv[1:] if argv is None else list(argv))
 

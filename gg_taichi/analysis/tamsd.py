@@ -62,6 +62,10 @@ __all__ = [
 # ---------------------------------------------------------------------------
 
 
+#: the default grid of :func:`tamsd`: log-spaced lags and trajectory lengths
+DEFAULT_LAGS, DEFAULT_LENGTHS = 32, 16
+
+
 def log_spaced_steps(max_step: int, n: int, min_step: int = 1) -> np.ndarray:
     """Unique integers, approximately log-spaced in ``[min_step, max_step]``.
 
@@ -273,8 +277,8 @@ def tamsd(
     lags=None,
     lengths=None,
     *,
-    n_lags: int = 32,
-    n_lengths: int = 16,
+    n_lags: int = DEFAULT_LAGS,
+    n_lengths: int = DEFAULT_LENGTHS,
     keep_per_particle: bool = False,
     max_memory: float = 512e6,
     chunk_size: int | None = None,

@@ -57,6 +57,21 @@ VARIABLES = {
 }
 
 
+def stored_variables(spec, has_uniform: bool, trajectories: bool) -> tuple[list[str], bool]:
+    """(the data variables a run writes before its TAMSD, whether the uniform positions go to a scratch file).
+
+    With a uniform grid the positions on it are kept: in the dataset with trajectories, else in a scratch
+    file beside it, removed once the TAMSD is computed. :mod:`.estimate` sizes a run from this list."""
+    names = ["temperature", "msd", "n_collisions", "n_events"]
+    if spec.model == "edmd" and getattr(spec.output, "invariants", False):
+        names += ["min_gap", "momentum", "compressibility"]
+    if trajectories:
+        names += ["position", "velocity"]
+    if has_uniform and trajectories:
+        names.append("uniform_position")
+    return names, has_uniform and not trajectories
+
+
 def git_commit() -> str:
     here = Path(__file__).resolve().parent
     try:
@@ -99,27 +114,21 @@ class DatasetWriter:
         v.long_name = "Cartesian component"
         v.units = "1"
         self.has_uniform = t_uniform is not None
-        names = ["temperature", "msd", "n_collisions", "n_events"]
-        if spec.model == "edmd" and getattr(spec.output, "invariants", False):
-            names += ["min_gap", "momentum", "compressibility"]
-        if trajectories:
-            names += ["position", "velocity"]
+        names, scratch = stored_variables(spec, self.has_uniform, trajectories)
         if self.has_uniform:
             nc.createDimension("t_uniform", len(t_uniform))
             self._coord("t_uniform", ("t_uniform",), "f8", t_uniform, "time", "uniform sampling grid")
-            if trajectories:
-                names.append("uniform_position")
-            else:  # the TAMSD needs them: keep them in a scratch file next to the dataset
+            if scratch:  # the TAMSD needs them: keep them in a scratch file next to the dataset
                 self.scratch = self.path.with_name(f".{self.path.name}.scratch-{os.getpid()}")
                 self.snc = netCDF4.Dataset(self.scratch, "w", format="NETCDF4")
                 for d, n in (("replica", R), ("t_uniform", len(t_uniform)),
                              ("particle", n_particles), ("spatial", 3)):
                     self.snc.createDimension(d, n)
                 self.snc.createVariable("uniform_position", "f8", VARIABLES["uniform_position"][0],
-                                        chunksizes=_chunks(R, len(t_uniform), n_particles))
+                                        chunksizes=chunk_shape(R, len(t_uniform), n_particles))
         for name in names:
             dims, dtype, units, long_name = VARIABLES[name]
-            chunks = _chunks(R, len(t_uniform), n_particles) if name == "uniform_position" else None
+            chunks = chunk_shape(R, len(t_uniform), n_particles) if name == "uniform_position" else None
             var = nc.createVariable(name, dtype, dims, chunksizes=chunks,
                                     fill_value=(np.nan if dtype == "f8" else None))
             var.units = units
@@ -227,7 +236,7 @@ class DatasetWriter:
         return False
 
 
-def _chunks(R, n_uniform, n_particles):
+def chunk_shape(R, n_uniform, n_particles):
     """One replica, the runner's block of samples, up to 4096 particles per chunk.
 
     Samples arrive in time blocks (streamed); the TAMSD reads particle blocks

@@ -29,7 +29,7 @@ _EXPORTS = {
             "sbm_velocity_variance", "ultraslow_sbm_msd_long_time", "ultraslow_sbm_tamsd_asymptote",
             "ultraslow_velocity_correlation"),
     "sbm_transition": ("Transition", "compose", "ou_transition", "sbm_transition"),
-    "viscoelastic": ("VISCO_COOLING_COEFF", "viscoelastic_bound_ballistic", "viscoelastic_bound_sbm",
+    "viscoelastic": ("VISCO_COOLING_COEFF", "viscoelastic_bound_ballistic", "viscoelastic_bound_sbm", "viscoelastic_clock",
                      "viscoelastic_msd", "viscoelastic_msd_long_time", "viscoelastic_rescaled_time",
                      "viscoelastic_tamsd", "viscoelastic_tamsd_sbm_asymptote",
                      "viscoelastic_tamsd_sbm_part", "viscoelastic_tamsd_xi", "viscoelastic_tau0",

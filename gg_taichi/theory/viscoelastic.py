@@ -56,7 +56,13 @@ def viscoelastic_velocity_correlation(t, tau0, tau_v0):
     sqrt(T(t)/T0) exp(-tau(t)/tau_v0) with T ~ (1+t/tau0)^(-5/3) and the clock tau(t) =
     6 tau0 [(1+t/tau0)^(1/6) - 1] (the analogue of Eq. 5; tau_v0 = 3 tau_c(0)/2)."""
     x = 1.0 + np.asarray(t, dtype=float) / tau0
-    return _out(x ** (-5 / 6) * np.exp(-6 * tau0 * (x ** (1 / 6) - 1) / tau_v0))
+    return _out(x ** (-5 / 6) * np.exp(-viscoelastic_clock(t, tau0) / tau_v0))
+
+
+def viscoelastic_clock(t, tau0):
+    """The molecular-gas clock of the viscoelastic gas, tau(t) = int_0^t sqrt(T/T0) dt' with T ~ (1+t/tau0)^(-5/3):
+    6 tau0 [(1 + t/tau0)^(1/6) - 1] (time; its long-time form is :func:`viscoelastic_rescaled_time`)."""
+    return _out(6 * tau0 * ((1.0 + np.asarray(t, dtype=float) / tau0) ** (1 / 6) - 1))
 
 
 def viscoelastic_rescaled_time(t, tau0):

@@ -195,3 +195,15 @@ def test_physical_stop_keeps_an_incomplete_dataset(tmp_path, monkeypatch):
     t = ds.time.values
     T = ds.temperature.values
     assert np.all(np.isfinite(T[:, t <= 10.0])) and np.all(np.isnan(T[:, t > 10.0]))
+
+
+def test_the_estimate_sizes_the_dataset_and_its_collisions(dataset):
+    """gg-taichi check's figures against the run: the file's bytes within 64 kB (HDF5 structure), the collisions
+    within kinetic theory's accuracy at N = 120 (Enskog's chi and Haff's law at low density: 15 %)."""
+    from gg_taichi.harness.estimate import estimate
+
+    est = estimate(small())
+    assert abs(est.dataset_bytes - dataset.stat().st_size) < 64 << 10
+    assert est.scratch_bytes == 0  # trajectories on: the uniform positions are in the dataset
+    collisions = xr.open_dataset(dataset).n_collisions.values[:, -1].sum()
+    assert est.work == pytest.approx(collisions, rel=0.15)

@@ -1,0 +1,177 @@
+"""What a run will cost before it runs: the dataset's size on disk, the scratch file beside it, the
+peak host memory and a rough run time (``gg-taichi check``; ``gg-taichi run`` refuses a dataset that
+would not fit on the disk).
+
+Sizes are exact for the stored variables (uncompressed netCDF, the schema of
+:mod:`.dataset`), within the few kB of coordinates and attributes. The time is rough: the expected
+work (EDMD: collisions from kinetic theory, N/2 collisions per unit of each particle's collision
+clock; SBM: particle-steps of its step schedule) at this card's measured rates, plus the host's
+cost per sample and a compile.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from .. import specs
+from ..sbm.schedule import step_schedule
+from ..theory import kinetic
+from . import dataset
+from .tasks import UNIFORM_BLOCK, n_particles
+
+#: the engine's event loop on the paper scene (N = 1000, 2 threads; ``make bench``, 2-core AMD EPYC, 2026-12)
+EDMD_COLLISIONS_PER_S = 4.9e5
+#: the SBM's exact kernel, 2 threads (docs/performance.md, 10^6 walkers)
+SBM_PARTICLE_STEPS_PER_S = 3.0e7
+#: the host's cost per sample and particle (510-523 us per sample of 4 x 1000 particles, ``make bench``)
+HOST_S_PER_PARTICLE_SAMPLE = 1.3e-7
+#: compiling the kernels: ~16 s cold, ~7 s from Taichi's offline cache on this card (issue 19)
+COMPILE_S = (7.0, 16.0)
+#: the engine's state per particle (engine/state.py: records, heap, cells), f64 and f32
+ENGINE_BYTES_PER_PARTICLE = {"f64": 160, "f32": 100}
+#: the TAMSD's working memory at most (analysis.tamsd's default budget)
+TAMSD_MEMORY = 512e6
+#: the process itself: Python, NumPy, Taichi's runtime (a tiny run's peak RSS: 161 MB); SciPy and the analysis
+#: on top when the run computes a TAMSD. With the TAMSD's ~3 copies of a replica's particle chunk this gives
+#: 0.99 GB for the default experiment, whose peak RSS is 1.06 GB (the estimate is rough)
+PROCESS_BYTES, ANALYSIS_BYTES = 160e6, 80e6
+#: the file's HDF5 structure and attributes beyond the spec's text (measured: 20-25 kB)
+HEADER_BYTES = 24 << 10
+#: kept free on the disk beyond the estimate (a full disk also breaks the next command)
+DISK_MARGIN = 64 << 20
+
+
+@dataclass(frozen=True)
+class RunEstimate:
+    """The cost of one (expanded) spec. Bytes are exact for the stored variables; seconds are rough."""
+
+    dataset_bytes: int
+    scratch_bytes: int  #: uniform positions held beside the dataset until the TAMSD is computed, then removed
+    memory_bytes: int  #: peak host memory of a local run (engine state, the recorder's arrays, the TAMSD)
+    work: float  #: expected collisions (EDMD) or particle-steps (SBM)
+    unit: str
+    samples: int  #: output times (log and uniform grids merged)
+    engine_s: float  #: work at the reference rate
+    sampling_s: float  #: host cost of the samples
+
+    @property
+    def disk_bytes(self) -> int:
+        """The most disk the run holds at once: the dataset and its scratch file."""
+        return self.dataset_bytes + self.scratch_bytes
+
+    def lines(self) -> list[str]:
+        rate = EDMD_COLLISIONS_PER_S if self.unit == "collisions" else SBM_PARTICLE_STEPS_PER_S
+        t_lo, t_hi = self.engine_s + self.sampling_s + COMPILE_S[0], self.engine_s + self.sampling_s + COMPILE_S[1]
+        out = [f"dataset {_size(self.dataset_bytes)}"
+               + (f" (+ {_size(self.scratch_bytes)} scratch beside it while the TAMSD is computed)"
+                  if self.scratch_bytes else ""),
+               f"peak memory ~{_size(self.memory_bytes)}",
+               f"run time ~{_seconds(t_lo)} to {_seconds(t_hi)}: engine {_seconds(self.engine_s)} "
+               f"({self.work:.3g} {self.unit} at {rate:.2g}/s), sampling {_seconds(self.sampling_s)} "
+               f"({self.samples} samples), compile {COMPILE_S[0]:g}-{COMPILE_S[1]:g} s",
+               "(times at the rates of a 2-core AMD EPYC; `make bench` measures this machine's)"]
+        return out
+
+
+def _size(n: float) -> str:
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{int(n)} B"
+
+
+def _seconds(s: float) -> str:
+    return f"{s:.2g} s" if s < 100 else f"{s / 60:.3g} min"
+
+
+def _tamsd_cells(n_uniform: int) -> tuple[int, int]:
+    """(lengths, lags) of the TAMSD grid that a run computes (analysis.tamsd's default, log-spaced, distinct)."""
+    from ..analysis.tamsd import DEFAULT_LAGS, DEFAULT_LENGTHS, log_spaced_steps
+
+    k_max = n_uniform - 1
+    return len(log_spaced_steps(k_max, DEFAULT_LENGTHS)), len(log_spaced_steps(k_max, DEFAULT_LAGS))
+
+
+def _collisions(spec) -> float:
+    """Expected collisions of the EDMD spec: N/2 per unit of each particle's collision clock, over R replicas.
+
+    The clock is t/tau_c(0) elastic, rescaled_time(t)/tau_c(0) in Haff's cooling (tau_c grows as 1+t/tau0) and
+    the viscoelastic clock 6 tau0 [(1+t/tau0)^(1/6) - 1] / tau_c(0)."""
+    from ..theory.constant import rescaled_time  # the closed forms' modules import SciPy: only when asked
+    from ..theory.viscoelastic import viscoelastic_clock, viscoelastic_tau0
+
+    s, r, i = spec.system, spec.restitution, spec.initial or specs.Initial()
+    t = spec.sampling.t_end
+    tau_c = float(kinetic.collision_time(s.n_particles, s.box_length, s.radius, s.mass, i.temperature))
+    if r.law == "constant" and r.value < 1.0:
+        clock = float(rescaled_time(t, float(kinetic.haff_time(tau_c, float(r.value)))))
+    elif r.law == "viscoelastic" and float(r.c1) > 0:
+        tau0 = float(viscoelastic_tau0(s.n_particles, s.box_length, s.radius, s.mass, i.temperature, float(r.c1)))
+        clock = float(viscoelastic_clock(t, tau0))
+    else:
+        clock = t
+    return 0.5 * s.n_particles * spec.replicas * clock / tau_c
+
+
+def _particle_steps(spec, grid) -> float:
+    sb = spec.sbm
+    steps = sum(len(step_schedule(a, b, sb.dt, sb.dt_growth)) - 1 for a, b in zip(grid[:-1], grid[1:]))
+    return float(steps) * sb.n_particles * spec.replicas
+
+
+def estimate(spec) -> RunEstimate:
+    """The cost of an expanded spec (one sweep point)."""
+    import numpy as np
+
+    n, R = n_particles(spec), spec.replicas
+    t_log, t_uni = specs.log_times(spec), specs.uniform_times(spec)
+    n_log, n_uni = len(t_log), (0 if t_uni is None else len(t_uni))
+    grid = np.union1d(t_log, t_uni) if t_uni is not None else t_log
+    sizes = {"replica": R, "time": n_log, "particle": n, "spatial": 3, "t_uniform": n_uni}
+    names, scratch = dataset.stored_variables(spec, t_uni is not None, spec.output.trajectories)
+    if t_uni is not None and n_uni > 1:
+        sizes["length"], sizes["lag"] = _tamsd_cells(n_uni)
+        names = names + ["tamsd", "tamsd_sem", "tamsd_eb", "tamsd_replica"]
+    itemsize = {"f8": 8, "i8": 8}
+
+    def nbytes(name):
+        """Bytes on disk: HDF5 allocates whole chunks, so a chunked variable rounds up to its chunks."""
+        dims, dtype = dataset.VARIABLES[name][:2]
+        chunks = dataset.chunk_shape(R, n_uni, n) if name == "uniform_position" else (1,) * len(dims)
+        return math.prod(-(-sizes[d] // c) * c for d, c in zip(dims, chunks)) * itemsize[dtype]
+
+    coords = 8 * (n_log + n_uni) + 4 * (R + n) + HEADER_BYTES + len(spec.to_yaml())
+    data = sum(nbytes(v) for v in names) + coords
+    scratch_bytes = nbytes("uniform_position") if scratch else 0
+    log_arrays = (4 + 3) * R * n_log * 8 + (2 * R * n_log * n * 3 * 8 if spec.output.trajectories else 0)
+    uniform_buffer = R * min(UNIFORM_BLOCK, n_uni) * n * 3 * 8 if n_uni else 0
+    if spec.model == "sbm":
+        work, unit, rate = _particle_steps(spec, grid), "particle-steps", SBM_PARTICLE_STEPS_PER_S
+        state = 6 * 8 * R * n  # x, v and the snapshot copies
+    else:
+        work, unit, rate = _collisions(spec), "collisions", EDMD_COLLISIONS_PER_S
+        state = ENGINE_BYTES_PER_PARTICLE[spec.backend.precision] * R * n
+    tamsd_memory = 0.0
+    if n_uni > 1:  # one replica's particle chunk over all times, read, copied and buffered by netCDF: ~3 copies
+        tamsd_memory = ANALYSIS_BYTES + 3 * min(TAMSD_MEMORY, 24.0 * n_uni * n)
+    memory = PROCESS_BYTES + state + log_arrays + uniform_buffer + tamsd_memory
+    return RunEstimate(dataset_bytes=int(data), scratch_bytes=int(scratch_bytes), memory_bytes=int(memory),
+                       work=work, unit=unit, samples=int(grid.size), engine_s=work / rate,
+                       sampling_s=grid.size * R * n * HOST_S_PER_PARTICLE_SAMPLE)
+
+
+def check_disk(est: RunEstimate, out: Path) -> None:
+    """Refuse (SpecError, one line) a run whose dataset and scratch file would not fit on the disk of ``out``."""
+    folder = Path(out).parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    free = shutil.disk_usage(folder).free
+    if est.disk_bytes + DISK_MARGIN > free:
+        raise specs.SpecError(
+            f"{out}: the run needs {_size(est.disk_bytes)} on disk ({_size(est.dataset_bytes)} dataset"
+            + (f" + {_size(est.scratch_bytes)} scratch" if est.scratch_bytes else "")
+            + f") and {folder} has {_size(free)} free; free space, write elsewhere with -o, or shorten "
+            "sampling.uniform_t_max / turn output.trajectories off")
