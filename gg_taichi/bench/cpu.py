@@ -11,7 +11,10 @@ Cases (issue 2): the paper scene (N = 1000, phi = 0.0654, eps = 0.8); elastic
 at phi = 0.0654 with N = 1e3, 1e5, 1e6; 64 replicas of the paper scene on 1
 and 2 threads.  SBM (issue 17): 10^6 walkers, exact and Euler steps on 2 threads, and the
 exact kernel on 1 thread interleaved with the plain NumPy update (:func:`numpy_exact_steps`)
-on 1 thread, the baseline a user would write.
+on 1 thread, the baseline a user would write.  Start-up (issue 19): the wall time of a whole
+``gg-taichi run`` of a tiny spec (:data:`STARTUP_SPEC`) in a subprocess, cold (an empty offline
+cache, a fresh one per run) and warm (a cache filled by one untimed run): what every run pays
+before its physics (imports, ``ti.init``, Taichi's AST transform and LLVM compile or cache load).
 """
 
 import argparse
@@ -58,6 +61,90 @@ SBM_CASES = {  # name: (walkers, integrator, threads)
 SBM_SIDE_BY_SIDE = ("sbm-exact-vs-numpy-1e6", 1_000_000)
 #: steps per timed SBM repetition (10^6 walkers: >= 0.3 s even at 10^8 particle-steps/s)
 SBM_STEPS = 30
+
+#: the start-up case: a tiny run whose physics takes milliseconds (the paper's scene, N = 1000,
+#: L = 40, eps = 0.8, to t = 10 with 5 log samples, one replica, no trajectories)
+STARTUP_CASE = "startup"
+STARTUP_SPEC = """name: bench-startup
+system: {n_particles: 1000, box_length: 40.0}
+restitution: {law: constant, value: 0.8}
+sampling: {t_end: 10.0, log_samples: 5}
+replicas: 1
+seed: 1
+backend: {arch: cpu}
+"""
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``, as ``lscpu`` prints it), else the platform's
+    processor string, else "unknown": timings are only comparable on the same model."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                if key.strip() == "model name" and value.strip():
+                    return value.strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _startup_run(spec_path: Path, out_path: Path, cache_dir: str) -> dict:
+    """One ``gg-taichi run`` of the start-up spec in a fresh process with its offline cache in
+    cache_dir: wall and CPU seconds of the whole process, and the run's collisions."""
+    import resource
+
+    env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache_dir, GG_TAICHI_THREADS="")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    w0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "run", str(spec_path), "-o", str(out_path),
+                          "--force", "--no-progress"], capture_output=True, text=True, env=env, check=False)
+    wall = time.perf_counter() - w0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if out.returncode != 0:
+        raise RuntimeError(f"bench case {STARTUP_CASE} failed (exit {out.returncode}):\n{out.stderr[-2000:]}")
+    import netCDF4
+
+    with netCDF4.Dataset(out_path) as ds:
+        collisions = int(ds.getncattr("collisions"))
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return dict(wall_s=wall, cpu_s=cpu, collisions=collisions)
+
+
+def measure_startup(repeats: int) -> dict:
+    """Wall time of ``gg-taichi run`` of :data:`STARTUP_SPEC`: ``repeats`` cold runs, each with a
+    fresh empty offline cache, then ``repeats`` warm runs on a cache filled by one untimed run;
+    medians with min-max, the CPU model and the load average."""
+    with tempfile.TemporaryDirectory(prefix="gg-taichi-startup-") as tmp:
+        tmp = Path(tmp)
+        spec = tmp / "startup.yaml"
+        spec.write_text(STARTUP_SPEC)
+        cold = []
+        for k in range(repeats):
+            cache = tmp / f"cache-cold-{k}"
+            cache.mkdir()
+            cold.append(_startup_run(spec, tmp / "cold.nc", str(cache)))
+        warm_cache = tmp / "cache-warm"
+        warm_cache.mkdir()
+        _startup_run(spec, tmp / "warm.nc", str(warm_cache))  # fills the cache, untimed
+        warm = [_startup_run(spec, tmp / "warm.nc", str(warm_cache)) for _ in range(repeats)]
+    collisions = {r["collisions"] for r in cold + warm}
+    if len(collisions) != 1:  # same spec and seed: the same bits, cold or warm
+        raise RuntimeError(f"bench case {STARTUP_CASE}: runs of one spec gave different collision counts "
+                           f"{sorted(collisions)}")
+
+    def stats(runs, key):
+        values = [r[key] for r in runs]
+        return statistics.median(values), min(values), max(values)
+
+    doc = dict(case=STARTUP_CASE, n_particles=1000, restitution=0.8, replicas=1, t_end=10.0,
+               collisions=collisions.pop(), repeats=repeats, cpu_model=cpu_model(),
+               load_average=os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+               runs_cold=cold, runs_warm=warm)
+    for name, runs in (("cold", cold), ("warm", warm)):
+        doc[f"{name}_s"], doc[f"{name}_s_min"], doc[f"{name}_s_max"] = stats(runs, "wall_s")
+        doc[f"{name}_cpu_s"] = stats(runs, "cpu_s")[0]
+    return doc
 
 
 def numpy_exact_steps(x, v, coef, rng) -> None:
@@ -254,7 +341,10 @@ def _child(name: str, repeats: int, cell_factor: float, cache_dir: str) -> dict:
 
 
 def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = True) -> dict:
-    """Every case in its own process, then the SBM cases (unless ``sbm`` is false); JSON to out_path."""
+    """Every case in its own process, then the SBM cases (unless ``sbm`` is false), the sampling
+    case, and the start-up case when ``cases`` names it; JSON to out_path."""
+    startup = STARTUP_CASE in cases
+    cases = [c for c in cases if c != STARTUP_CASE]
     results = []
     with tempfile.TemporaryDirectory(prefix="gg-taichi-cache-") as cache:
         # compile time: cold (empty offline cache) then warm, same kernels
@@ -270,19 +360,21 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
         else:
             sbm = []
         sampling = _child(SAMPLING_CASE[0], repeats, cell_factor, cache)
+    startup = measure_startup(repeats) if startup else None
     for r in results:  # the report reads every figure from the results list
         r["compile_cold_s"] = cold["compile_s"]
         r["compile_warm_s"] = warm["compile_s"]
-    doc = dict(host=platform.node(), machine=platform.machine(), cpus=os.cpu_count(),
+    doc = dict(host=platform.node(), machine=platform.machine(), cpu_model=cpu_model(), cpus=os.cpu_count(),
                python=platform.python_version(), date=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                compile_cold_s=cold["compile_s"], compile_warm_s=warm["compile_s"],
-               repeats=repeats, results=results, sbm=sbm, sbm_side_by_side=side, sampling=sampling)
+               repeats=repeats, results=results, sbm=sbm, sbm_side_by_side=side, sampling=sampling,
+               startup=startup)
     atomic_write(out_path, json.dumps(doc, indent=2))
     return doc
 
 
 def table(doc: dict) -> str:
-    lines = [f"gg_taichi EDMD benchmark on {doc['host']} ({doc['cpus']} CPUs), medians of "
+    lines = [f"gg_taichi EDMD benchmark on {doc['host']} ({doc.get('cpu_model', 'CPU')}, {doc['cpus']} CPUs), medians of "
              f"{doc['repeats']} runs (min-max), f64, CPU",
              f"kernel compile: cold {doc['compile_cold_s']:.2f} s, warm (offline cache) "
              f"{doc['compile_warm_s']:.2f} s (includes initial placement and first prediction)",
@@ -314,6 +406,15 @@ def table(doc: dict) -> str:
                      f"unit steps, 1 thread): {smp['us_per_sample']:.0f} us per sample beyond the event loop "
                      f"({smp['us_per_sample_min']:.0f}-{smp['us_per_sample_max']:.0f}); event loop "
                      f"{100 * smp['event_loop_share']:.0f} % of the wall time")
+    up = doc.get("startup")
+    if up:
+        lines.append("")
+        lines.append(f"start-up: gg-taichi run of N = {up['n_particles']}, t_end = {up['t_end']:g}, "
+                     f"{up['replicas']} replica ({up['collisions']} collisions), whole process, medians of "
+                     f"{up['repeats']}: cold (empty offline cache) {up['cold_s']:.2f} s "
+                     f"({up['cold_s_min']:.2f}-{up['cold_s_max']:.2f}), warm {up['warm_s']:.2f} s "
+                     f"({up['warm_s_min']:.2f}-{up['warm_s_max']:.2f})"
+                     + (f"; load average {up['load_average']:.2f}" if up.get("load_average") is not None else ""))
     by = {r["case"]: r for r in doc["results"]}
     sizes = [by[c] for c in ("elastic-1e3", "elastic-1e4", "elastic-1e5", "elastic-1e6") if c in by]
     if len(sizes) > 1:
@@ -332,7 +433,7 @@ def table(doc: dict) -> str:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="gg-taichi bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES),
+    p.add_argument("--cases", nargs="*", default=[*CASES, STARTUP_CASE], choices=[*CASES, STARTUP_CASE],
                    help="cases to run (default: all)")
     p.add_argument("--repeats", type=int, default=5, help="repetitions per case (median reported)")
     p.add_argument("--cell-factor", type=float, default=None, help="cell edge in diameters (>= 1)")

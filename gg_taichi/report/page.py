@@ -168,7 +168,7 @@ def _bench_section(doc, path):
     table = ("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr>"
              + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows)
              + "</table>")
-    meta = ", ".join(f"{k} = {doc[k]}" for k in ("host", "machine", "cpus", "python", "date", "repeats",
+    meta = ", ".join(f"{k} = {doc[k]}" for k in ("host", "machine", "cpu_model", "cpus", "python", "date", "repeats",
                                                   "compile_cold_s", "compile_warm_s") if k in doc)
     figs = bench_figures(doc)
     return (f"<section id='performance'><h2>Performance (benchmark {html.escape(str(path))})</h2>"

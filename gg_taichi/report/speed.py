@@ -10,7 +10,8 @@ specific checks (the exact integrator at the floor, Euler of weak order 1).
 
 The benchmark JSON (``make bench``, :mod:`gg_taichi.bench.cpu`) gives the engine's
 collisions per second against N and replicas (threads), the cost per collision
-against N, and the SBM particle-steps per second.
+against N, the SBM particle-steps per second, and the start-up: the wall time of a whole
+tiny ``gg-taichi run``, cold and warm (a row each in the table).
 """
 
 import numpy as np
@@ -203,6 +204,14 @@ def bench_table(doc) -> tuple[list[str], list[list[str]]]:
                      f"{r.get('collisions_per_s', float('nan')):.3g} ({r.get('collisions_per_s_min', float('nan')):.3g}"
                      f"-{r.get('collisions_per_s_max', float('nan')):.3g})",
                      f"{r.get('ns_per_collision', float('nan')):.4g}", f"{r.get('compile_s', float('nan')):.3g}"])
+    up = doc.get("startup")
+    if up:  # whole `gg-taichi run` processes of a tiny spec: wall seconds in the last column
+        for name in ("cold", "warm"):
+            rows.append([f"startup, {name} offline cache", f"{up.get('n_particles', '')}",
+                         f"{up.get('restitution', '')}", f"{up.get('replicas', '')}", "",
+                         f"{up.get('collisions', '')} collisions in the run", "",
+                         f"{up.get(f'{name}_s', float('nan')):.3g} ({up.get(f'{name}_s_min', float('nan')):.3g}"
+                         f"-{up.get(f'{name}_s_max', float('nan')):.3g}) wall"])
     for r in doc.get("sbm", []):
         rows.append([str(r.get("case")), f"{r.get('walkers', '')} walkers", "", "", f"{r.get('threads', '')}",
                      f"{r.get('particle_steps_per_s', float('nan')):.3g} particle-steps/s", "",

@@ -44,6 +44,38 @@ def test_bench_json_table_and_counts_agree_with_kinetic_theory(tmp_path, capsys)
     assert page.exists() and "data:image/png;base64," in page.read_text()
 
 
+def test_startup_case_cold_warm_and_the_runs_physics(tmp_path):
+    """The start-up case: whole `gg-taichi run` processes of the tiny spec, cold (empty offline
+    cache) at least as long as warm; the run's collisions are kinetic theory's (so a start-up of a
+    run that did no physics cannot pass); the CPU model, the table line and the report's row."""
+    import numpy as np
+
+    from gg_taichi.theory import haff_temperature, haff_time
+
+    up = bench.measure_startup(1)
+    assert up["case"] == bench.STARTUP_CASE and up["repeats"] == 1
+    assert len(up["runs_cold"]) == len(up["runs_warm"]) == 1
+    assert up["cold_s"] >= up["warm_s"] > 0 and up["cold_cpu_s"] > 0 and up["warm_cpu_s"] > 0
+    assert up["cold_s_min"] <= up["cold_s"] <= up["cold_s_max"]
+    assert isinstance(up["cpu_model"], str) and up["cpu_model"] and up["cpu_model"] == bench.cpu_model()
+
+    # collisions to t_end = 10: N/2 per tau_c(T(t)), T(t) Haff's law (eps = 0.8, N = 1000, L = 40);
+    # about 2300, so 10 % is > 4 sigma of the count's spread
+    tau_c0 = collision_time(1000, 40.0, 1.0, 1.0, 1.0)
+    t = np.linspace(0.0, 10.0, 2001)
+    rate = 500.0 / collision_time(1000, 40.0, 1.0, 1.0, haff_temperature(t, 1.0, haff_time(tau_c0, 0.8)))
+    expected = float(np.sum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t)))
+    assert up["collisions"] > 0 and abs(up["collisions"] / expected - 1) < 0.1, (up["collisions"], expected)
+
+    doc = dict(host="h", cpus=2, cpu_model=up["cpu_model"], repeats=1, compile_cold_s=1.0, compile_warm_s=0.5,
+               results=[], startup=up)
+    assert "start-up: gg-taichi run of N = 1000" in bench.table(doc) and up["cpu_model"] in bench.table(doc)
+    from gg_taichi.report.speed import bench_table
+
+    rows = [r for r in bench_table(doc)[1] if r[0].startswith("startup")]
+    assert [r[0] for r in rows] == ["startup, cold offline cache", "startup, warm offline cache"]
+
+
 def test_bench_rejects_zero_repeats(capsys):
     assert bench.main(["--repeats", "0", "-o", "/nonexistent/never-written.json"]) == 2
     err = capsys.readouterr().err.strip()
