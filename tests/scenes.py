@@ -1,6 +1,8 @@
 """Small scenes shared by the tests (YAML text): a spec the harness, the progress line and the
 report tests run in seconds."""
 
+from gg_taichi import specs
+
 #: 120 spheres, 3 replicas to t = 60, log and uniform grids, trajectories: the harness's round trip
 SMALL = """
 name: small
@@ -12,6 +14,18 @@ replicas: 3
 seed: 5
 backend: {arch: cpu}
 """
+
+
+def small(**changes):
+    """SMALL as a validated spec, with dotted-path ``changes`` ({"output.trajectories": False}, say)."""
+    data = specs.parse_spec(SMALL).to_dict()
+    for dotted, value in changes.items():
+        *head, last = dotted.split(".")
+        node = data
+        for h in head:
+            node = node.setdefault(h, {})
+        node[last] = value
+    return specs.parse_spec(data)
 
 
 def haff_small(name: str = "haff-small", replicas: int = 4, trajectories: bool = False) -> str:
@@ -31,7 +45,7 @@ backend: {{arch: cpu}}
 
 def run(spec_text: str, out):
     """Run a spec (YAML text) into the dataset ``out`` without progress lines; returns ``out``."""
-    from gg_taichi import harness, specs
+    from gg_taichi import harness
 
     harness.run_spec(specs.parse_spec(spec_text), out, progress=False, log=lambda m: None)
     return out

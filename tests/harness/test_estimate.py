@@ -3,47 +3,36 @@
 import math
 
 import pytest
-from scenes import SMALL
+from scenes import SMALL, small
 
 from gg_taichi import cli, harness, specs
 from gg_taichi.harness import estimate as est_mod
 from gg_taichi.harness.estimate import estimate
 
 
-def _spec(**changes):
-    data = specs.parse_spec(SMALL).to_dict()
-    for dotted, value in changes.items():
-        *head, last = dotted.split(".")
-        node = data
-        for h in head:
-            node = node.setdefault(h, {})
-        node[last] = value
-    return specs.parse_spec(data)
-
-
 def test_sizes_follow_the_schema():
-    on, off = estimate(_spec()), estimate(_spec(**{"output.trajectories": False}))
+    on, off = estimate(small()), estimate(small(**{"output.trajectories": False}))
     R, N, n_log, n_uni = 3, 120, 16, 61  # SMALL: 15 log samples + t = 0; uniform 0..30 by 0.5
     uniform = R * n_uni * N * 3 * 8  # 61 samples: one chunk in time
     log_trajectories = 2 * R * n_log * N * 3 * 8
     assert off.scratch_bytes == uniform and on.scratch_bytes == 0
     assert on.dataset_bytes - off.dataset_bytes == pytest.approx(uniform + log_trajectories, abs=8)  # the spec text
     assert off.disk_bytes == off.dataset_bytes + off.scratch_bytes
-    assert math.isclose(on.samples, len(set(specs.log_times(_spec())) | set(specs.uniform_times(_spec()))))
-    assert n_uni == len(specs.uniform_times(_spec()))
+    assert math.isclose(on.samples, len(set(specs.log_times(small())) | set(specs.uniform_times(small()))))
+    assert n_uni == len(specs.uniform_times(small()))
     # 301 uniform samples: chunks of 256 in time, and HDF5 allocates the second one whole
-    longer = estimate(_spec(**{"output.trajectories": False, "sampling.t_end": 150.0, "sampling.uniform_t_max": 150.0}))
+    longer = estimate(small(**{"output.trajectories": False, "sampling.t_end": 150.0, "sampling.uniform_t_max": 150.0}))
     assert longer.scratch_bytes == R * 512 * N * 3 * 8
 
 
 def test_work_is_kinetic_theory_and_the_step_schedule():
     from gg_taichi.theory import collision_time, haff_time, rescaled_time
 
-    spec = _spec()
+    spec = small()
     tau_c = collision_time(120, 19.7, 1.0, 1.0, 1.0)
     clock = rescaled_time(60.0, haff_time(tau_c, 0.8))  # Haff: tau_c(t) = tau_c(0) (1 + t/tau0)
     assert estimate(spec).work == pytest.approx(0.5 * 120 * 3 * clock / tau_c, rel=1e-12)
-    elastic = _spec(**{"restitution.value": 1.0})
+    elastic = small(**{"restitution.value": 1.0})
     assert estimate(elastic).work == pytest.approx(0.5 * 120 * 3 * 60.0 / tau_c, rel=1e-12)
     sbm = specs.parse_spec("name: s\nmodel: sbm\nsbm: {n_particles: 50, law: ultraslow, D0: 1.0, tau0: 10.0, "
                            "tau_v0: 1.0, dt: 0.5}\nsampling: {t_end: 10.0, times: [1.0, 2.0, 10.0]}\nreplicas: 2\nseed: 1\n")
@@ -66,7 +55,7 @@ def test_a_run_that_would_not_fit_the_disk_fails_at_once_and_writes_nothing(tmp_
     monkeypatch.setattr(est_mod.shutil, "disk_usage", lambda path: Usage)
     out = tmp_path / "data" / "x.nc"
     with pytest.raises(specs.SpecError, match=r"needs .* on disk .* has 10.5 MB free; free space, write elsewhere"):
-        harness.run_spec(_spec(), out, progress=False, log=lambda m: None)
+        harness.run_spec(small(), out, progress=False, log=lambda m: None)
     assert not out.parent.exists()
     path = tmp_path / "s.yaml"
     path.write_text(SMALL)

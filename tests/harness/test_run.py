@@ -13,21 +13,9 @@ import xarray as xr
 
 from gg_taichi import harness, specs
 from gg_taichi.harness import tasks
-from scenes import SMALL
+from scenes import small
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
-
-
-def small(**changes):
-    spec = specs.parse_spec(SMALL)
-    data = spec.to_dict()
-    for dotted, value in changes.items():
-        *head, last = dotted.split(".")
-        node = data
-        for h in head:
-            node = node.setdefault(h, {})
-        node[last] = value
-    return specs.parse_spec(data)
 
 
 @pytest.fixture(scope="module")
