@@ -36,7 +36,7 @@ def is_study(ds) -> bool:
 
 def load(path):
     """Open a gg_taichi dataset or study dataset; ReportError (one line) for anything else."""
-    import xarray as xr
+    import xarray as xr  # on first use: a report of a bench JSON, and importing the package, need no xarray
 
     p = Path(path)
     if not p.exists():
