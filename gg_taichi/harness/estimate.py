@@ -16,6 +16,8 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from .. import specs
 from ..sbm.schedule import step_schedule
 from ..theory import kinetic
@@ -122,30 +124,35 @@ def _particle_steps(spec, grid) -> float:
     return float(steps) * sb.n_particles * spec.replicas
 
 
-def estimate(spec) -> RunEstimate:
-    """The cost of an expanded spec (one sweep point)."""
-    import numpy as np
-
+def storage(spec) -> tuple[int, int]:
+    """(dataset bytes, scratch bytes) of an expanded spec, from the dataset's schema; cheap (no SciPy unless
+    the run computes a TAMSD, whose grid it sizes), so ``run`` checks the disk with it before anything runs."""
     n, R = n_particles(spec), spec.replicas
     t_log, t_uni = specs.log_times(spec), specs.uniform_times(spec)
     n_log, n_uni = len(t_log), (0 if t_uni is None else len(t_uni))
-    grid = np.union1d(t_log, t_uni) if t_uni is not None else t_log
     sizes = {"replica": R, "time": n_log, "particle": n, "spatial": 3, "t_uniform": n_uni}
     names, scratch = dataset.stored_variables(spec, t_uni is not None, spec.output.trajectories)
     if t_uni is not None and n_uni > 1:
         sizes["length"], sizes["lag"] = _tamsd_cells(n_uni)
         names = names + ["tamsd", "tamsd_sem", "tamsd_eb", "tamsd_replica"]
-    itemsize = {"f8": 8, "i8": 8}
 
     def nbytes(name):
         """Bytes on disk: HDF5 allocates whole chunks, so a chunked variable rounds up to its chunks."""
         dims, dtype = dataset.VARIABLES[name][:2]
         chunks = dataset.chunk_shape(R, n_uni, n) if name == "uniform_position" else (1,) * len(dims)
-        return math.prod(-(-sizes[d] // c) * c for d, c in zip(dims, chunks)) * itemsize[dtype]
+        return math.prod(-(-sizes[d] // c) * c for d, c in zip(dims, chunks)) * np.dtype(dtype).itemsize
 
     coords = 8 * (n_log + n_uni) + 4 * (R + n) + HEADER_BYTES + len(spec.to_yaml())
-    data = sum(nbytes(v) for v in names) + coords
-    scratch_bytes = nbytes("uniform_position") if scratch else 0
+    return int(sum(nbytes(v) for v in names) + coords), int(nbytes("uniform_position") if scratch else 0)
+
+
+def estimate(spec) -> RunEstimate:
+    """The cost of an expanded spec (one sweep point): :func:`storage`, memory and the work."""
+    n, R = n_particles(spec), spec.replicas
+    t_log, t_uni = specs.log_times(spec), specs.uniform_times(spec)
+    n_log, n_uni = len(t_log), (0 if t_uni is None else len(t_uni))
+    grid = np.union1d(t_log, t_uni) if t_uni is not None else t_log
+    data, scratch_bytes = storage(spec)
     log_arrays = (4 + 3) * R * n_log * 8 + (2 * R * n_log * n * 3 * 8 if spec.output.trajectories else 0)
     uniform_buffer = R * min(UNIFORM_BLOCK, n_uni) * n * 3 * 8 if n_uni else 0
     if spec.model == "sbm":
@@ -158,20 +165,21 @@ def estimate(spec) -> RunEstimate:
     if n_uni > 1:  # one replica's particle chunk over all times, read, copied and buffered by netCDF: ~3 copies
         tamsd_memory = ANALYSIS_BYTES + 3 * min(TAMSD_MEMORY, 24.0 * n_uni * n)
     memory = PROCESS_BYTES + state + log_arrays + uniform_buffer + tamsd_memory
-    return RunEstimate(dataset_bytes=int(data), scratch_bytes=int(scratch_bytes), memory_bytes=int(memory),
+    return RunEstimate(dataset_bytes=data, scratch_bytes=scratch_bytes, memory_bytes=int(memory),
                        work=work, unit=unit, samples=int(grid.size), engine_s=work / rate,
                        sampling_s=grid.size * R * n * HOST_S_PER_PARTICLE_SAMPLE)
 
 
-def check_disk(est: RunEstimate, out: Path) -> None:
+def check_disk(spec, out: Path) -> None:
     """Refuse (SpecError, one line) a run whose dataset and scratch file would not fit on the disk of ``out``."""
+    data, scratch = storage(spec)
     folder = Path(out).parent
     while not folder.exists() and folder != folder.parent:
         folder = folder.parent
     free = shutil.disk_usage(folder).free
-    if est.disk_bytes + DISK_MARGIN > free:
+    if data + scratch + DISK_MARGIN > free:
         raise specs.SpecError(
-            f"{out}: the run needs {_size(est.disk_bytes)} on disk ({_size(est.dataset_bytes)} dataset"
-            + (f" + {_size(est.scratch_bytes)} scratch" if est.scratch_bytes else "")
+            f"{out}: the run needs {_size(data + scratch)} on disk ({_size(data)} dataset"
+            + (f" + {_size(scratch)} scratch" if scratch else "")
             + f") and {folder} has {_size(free)} free; free space, write elsewhere with -o, or shorten "
             "sampling.uniform_t_max / turn output.trajectories off")

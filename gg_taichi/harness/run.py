@@ -15,7 +15,7 @@ import numpy as np
 from .. import specs
 from ..files import OutputError, atomic_output, check_outputs
 from . import dataset, tasks
-from .estimate import check_disk, estimate
+from .estimate import check_disk
 from .progress import Progress
 
 
@@ -69,7 +69,7 @@ def run_one(spec, out: Path, *, arch=None, force=False, client=None, progress=Tr
     if out.exists() and not force and dataset.dataset_matches(out, h):
         return out, False
     check_writable(out)
-    check_disk(estimate(spec), out)  # a dataset that cannot fit fails before anything runs
+    check_disk(spec, out)  # a dataset that cannot fit fails before anything runs
     if client is None:  # a backend that cannot start (arch, f64) fails before any file exists
         tasks.ensure_backend(spec, arch)
     _make_folder(out)
