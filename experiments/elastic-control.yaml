@@ -16,7 +16,7 @@ sampling:
   uniform_dt: 1.0
   uniform_t_max: 1.0e4
 output:
-  trajectories: false
+  trajectories: none
 replicas: 4
 seed: 2017
 backend:

@@ -15,7 +15,7 @@ sampling:
   log_samples: 150
   uniform_dt: 1.0
   uniform_t_max: 1.0e4
-output: {trajectories: false}
+output: {trajectories: none}
 replicas: 4
 seed: 2016
 backend: {arch: cpu}

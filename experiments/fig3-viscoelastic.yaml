@@ -28,7 +28,7 @@ sampling:
   uniform_dt: 1.0
   uniform_t_max: 1.0e4
 output:
-  trajectories: true
+  trajectories: log  # positions and velocities on the log grid (HCS monitor, velocity correlations); the TAMSD accumulates in the run
 replicas: 4
 seed: 2016
 backend:

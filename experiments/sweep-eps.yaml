@@ -14,7 +14,7 @@ sampling:
   t_end: 1.0e4
   log_samples: 80
 output:
-  trajectories: false
+  trajectories: none
 replicas: 4
 seed: 2018
 backend:

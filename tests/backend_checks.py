@@ -70,6 +70,56 @@ def reference_windows(law_name, law, windows, size, fp):
     return out
 
 
+def block_sampling(fp) -> dict:
+    """EDMD.advance_samples in blocks of 7 against EDMD.sample: bit-identical positions, velocities, counts."""
+    from gg_taichi.engine import EDMD, Box, ConstantRestitution
+    from gg_taichi.engine.edmd import SampleBlock
+
+    def make():
+        e = EDMD(Box(SAME_STATE_N, SAME_STATE_L), ConstantRestitution(0.8), replicas=REPLICAS)
+        e.initialize(1.0, "random", seed=9)
+        return e
+
+    grid = np.concatenate([[0.0], np.geomspace(0.05, 40.0, 20)])
+    uni = np.arange(grid.size) % 2 == 0
+    ref = list(make().sample(grid))
+    eng = make()
+    same = True
+    for k0 in range(0, grid.size, 7):
+        sl = slice(k0, k0 + 7)
+        us = np.where(uni[sl], np.cumsum(uni[sl]) - 1, -1)
+        ls = np.arange(grid[sl].size)
+        blk = SampleBlock.allocate(REPLICAS, SAME_STATE_N, us, ls, fp)
+        eng.advance_samples(grid[sl], blk)
+        for k, s in enumerate(ref[sl]):
+            same &= bool(np.array_equal(blk.lpos[:, k], s.position.astype(fp))
+                         and np.array_equal(blk.lvel[:, k], s.velocity.astype(fp))
+                         and np.array_equal(blk.lcounts[:, k, 0], s.n_collisions)
+                         and (us[k] < 0 or np.array_equal(blk.upos[:, us[k]], s.position.astype(fp))))
+    return dict(same_bits=same, collisions=int(ref[-1].n_collisions.sum()))
+
+
+def tamsd_stream(fp) -> dict:
+    """The streaming TAMSD of a random walk (2 x 64 walkers, 513 samples, window 64: levels 0-3) against
+    analysis.tamsd: the largest relative difference at the exact lags and at the coarse ones."""
+    from gg_taichi.analysis.tamsd import lag_levels, tamsd, tamsd_from_traces
+    from gg_taichi.engine.tamsd_stream import TamsdStream
+
+    x = np.cumsum(np.random.default_rng(5).normal(size=(2, 513, 64, 3)), axis=1)
+    ref = tamsd(x, 1.0, keep_per_particle=True)
+    levels = lag_levels(ref.lag_steps, 64)
+    st = TamsdStream(2, 64, 513, ref.lag_steps, ref.length_steps, levels, 64, dtype=fp)
+    for j0 in range(0, 513, 100):
+        st.add(x[:, j0:j0 + 100].astype(fp))
+    v = st.values()
+    exact = levels == 0
+    rel = np.abs(v - ref.per_particle) / np.abs(ref.per_particle)
+    got = tamsd_from_traces(v, 1.0, ref.lag_steps, ref.length_steps)
+    ok = np.isfinite(ref.mean)
+    return dict(exact_rel=float(np.nanmax(rel[..., exact])), nan_same=bool(np.array_equal(np.isnan(v), np.isnan(ref.per_particle))),
+                coarse_se=float(np.max(np.abs(got.mean - ref.mean)[ok] / ref.sem[ok])), levels=int(levels.max()))
+
+
 def main(arch, precision, out_path, only=None):
     """Every check; ``only="reference"``: just what a GPU backend is compared against (the events from one
     state, Haff's tau0, the design flags) -- the CPU's own checks run in-process in tests/engine."""
@@ -168,6 +218,11 @@ def main(arch, precision, out_path, only=None):
             msd.append([float(r2.mean()), float(r2.std() / np.sqrt(r2.size))])
             t_prev = t
         res["sbm"] = dict(t=t_sbm, msd=msd)
+    res.setdefault('section_s', []).append(time.perf_counter() - t_start)
+    # 7. sampling inside the event loop (one launch a block; capped backends: a launch a sample) against
+    # EDMD.sample, and the streaming TAMSD against the full-history oracle (on every backend and precision)
+    res["block_sampling"] = block_sampling(fp)
+    res["tamsd_stream"] = tamsd_stream(fp)
     res["wall_s"] = time.perf_counter() - t_start
     with open(out_path, "w") as f:
         json.dump(res, f, default=lambda x: x.item() if hasattr(x, "item") else float(x))

@@ -149,6 +149,22 @@ def test_sbm_exact_msd(gpu_name, precision):
         assert abs(m - sbm_msd(t, 25.0, 2.0, 2.0)) < 4 * se, (t, m, se)
 
 
+def test_block_sampling_gives_the_bits_of_a_launch_per_sample(backend_name, precision):
+    """EDMD.advance_samples (one launch a block; a launch a sample where the driver caps loop iterations)
+    writes the bits of EDMD.sample, in f64 and f32 (tests/engine/test_advance_samples.py: f64 in depth)."""
+    b = results(backend_name, precision)["block_sampling"]
+    assert b["same_bits"] and b["collisions"] > 100
+
+
+def test_streaming_tamsd_against_the_oracle(backend_name, precision):
+    """The streaming TAMSD kernel: its exact lags equal the full-history trapezoid to the precision's
+    round-off, its coarse ones within 0.3 SE (a random walk; levels 0-3)."""
+    t = results(backend_name, precision)["tamsd_stream"]
+    assert t["nan_same"] and t["levels"] >= 3
+    assert t["exact_rel"] < (1e-12 if precision == "f64" else 1e-4), t
+    assert t["coarse_se"] < 0.3, t
+
+
 def test_deterministic(gpu_name, precision):
     assert results(gpu_name, precision)["deterministic"]
 

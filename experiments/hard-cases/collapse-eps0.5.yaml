@@ -9,7 +9,7 @@ system: {n_particles: 1000, box_length: 24.08, radius: 1.0, mass: 1.0}
 restitution: {law: constant, value: 0.5}
 initial: {temperature: 1.0, placement: random}
 sampling: {t_end: 1.0e4, log_samples: 60, t_min: 0.01}
-output: {invariants: true, trajectories: true}  # trajectories: the HCS monitor
+output: {invariants: true, trajectories: log}  # log: the HCS monitor
 engine: {max_events_per_particle_per_time: 1.0e4}
 replicas: 2
 seed: 1

@@ -61,6 +61,7 @@ from .tamsd import (
     ergodicity_breaking,
     log_spaced_steps,
     tamsd,
+    tamsd_from_traces,
 )
 
 __all__ = [
@@ -69,7 +70,7 @@ __all__ = [
     "split_particles", "temperature", "velocity_correlation",
     # tamsd
     "TamsdResult", "aging", "amplitude_scatter", "eb_parameter", "ergodicity_breaking",
-    "log_spaced_steps", "tamsd",
+    "log_spaced_steps", "tamsd", "tamsd_from_traces",
     # fitting (generic)
     "FitResult", "fit_curve", "fit_log_law", "fit_power_law", "weighted_linear_fit",
     # laws (the paper's fits)

@@ -50,6 +50,9 @@ __all__ = [
     "TamsdResult",
     "log_spaced_steps",
     "tamsd",
+    "tamsd_from_traces",
+    "lag_levels",
+    "WINDOW",
     "ergodicity_breaking",
     "eb_parameter",
     "amplitude_scatter",
@@ -144,6 +147,24 @@ class _Moments:
         with np.errstate(divide="ignore", invalid="ignore"):
             var = ((mu4 - mu2**2) / mu**4 - 4.0 * mu2 * mu3 / mu**5 + 4.0 * mu2**3 / mu**6) / n
         return np.sqrt(np.maximum(var, 0.0))
+
+
+#: positions each level of a streaming TAMSD keeps (:mod:`gg_taichi.engine.tamsd_stream`): lags below it
+#: are exact, longer ones average over >= WINDOW / 2 origins per lag
+WINDOW = 128
+
+
+def lag_levels(lag_steps, window: int = WINDOW) -> np.ndarray:
+    """(n_lags,) int: the multiple-tau level l of each lag m (origins every 2^l samples) for a
+    streaming TAMSD that keeps ``window`` positions per level: the finest whose history reaches back m
+    samples, m <= (window - 1) 2^l.  l = 0 (every origin, exact) for m < window."""
+    m = np.asarray(lag_steps, dtype=np.int64)
+    if np.any(m < 1):
+        raise ValueError("lags must be >= 1 sample")
+    levels = np.zeros(m.size, np.int64)
+    while np.any(m > (window - 1) << levels):
+        levels = np.where(m > (window - 1) << levels, levels + 1, levels)
+    return levels
 
 
 def _to_steps(values, dt: float, name: str) -> np.ndarray:
@@ -393,6 +414,32 @@ def tamsd(
                 per_particle[r, p0:p1] = vals
         per_rep_mom.append(mom)
 
+    return _summarize(per_rep_mom, lag_steps, length_steps, dt, n_part, per_particle)
+
+
+def tamsd_from_traces(traces, dt: float, lag_steps, length_steps) -> TamsdResult:
+    """The :class:`TamsdResult` of per-particle values delta^2_i(m; K), computed elsewhere (during a
+    run, :mod:`gg_taichi.engine.tamsd_stream`): the same statistics as :func:`tamsd`.
+
+    traces: (R, N, n_lengths, n_lags), NaN where the lag exceeds the length; lag_steps,
+    length_steps: the integers m and K (uniform samples); dt: the uniform spacing [time].
+    """
+    traces = np.asarray(traces, dtype=np.float64)
+    if traces.ndim != 4:
+        raise ValueError("traces must be [replica, particle, length, lag]")
+    lag_steps = np.asarray(lag_steps, dtype=np.int64)
+    length_steps = np.asarray(length_steps, dtype=np.int64)
+    if traces.shape[2:] != (length_steps.size, lag_steps.size):
+        raise ValueError(f"traces of shape {traces.shape} do not match {length_steps.size} lengths x "
+                         f"{lag_steps.size} lags")
+    per_rep_mom = [_Moments.of(traces[r]) for r in range(traces.shape[0])]
+    return _summarize(per_rep_mom, lag_steps, length_steps, float(dt), traces.shape[1], None)
+
+
+def _summarize(per_rep_mom, lag_steps, length_steps, dt, n_part, per_particle) -> TamsdResult:
+    """Mean, SE and EB from each replica's moments over its particles (error convention: module docstring)."""
+    n_rep = len(per_rep_mom)
+    n_len, n_lag = length_steps.size, lag_steps.size
     per_rep_mean = np.stack([m.mean for m in per_rep_mom])
     if n_rep >= 2:
         mean, sem = mean_sem(per_rep_mean, skip_nan=False)

@@ -246,21 +246,42 @@ def _measure_sampling(repeats: int, cell_factor: float) -> dict:
 
     eng = EDMD(Box(n, PHI_PAPER_L_PER_N13 * n ** (1 / 3)), ConstantRestitution(eps), replicas=replicas,
                cell_factor=cell_factor)
-    per_sample, loop_share = [], []
+    from ..engine.edmd import SampleBlock
+
+    grid = np.arange(1.0, samples + 1.0)
+    per_sample, loop_share, per_sample_block = [], [], []
     for rep in range(repeats):
         eng.initialize(1.0, "random", seed=1 + rep)
         list(eng.sample([0.0]))  # compiles the sampling kernels
         loop0 = eng.stats.wall_s
         w0 = time.perf_counter()
-        for _ in eng.sample(np.arange(1.0, samples + 1.0)):
+        for _ in eng.sample(grid):
             pass
         wall = time.perf_counter() - w0
         loop = eng.stats.wall_s - loop0
         per_sample.append((wall - loop) / samples)
         loop_share.append(loop / wall)
+        # the same events with no sample (the event loop alone), then sampled in blocks inside the loop
+        # (EDMD.advance_samples: 256 uniform samples a launch, as the harness takes them)
+        eng.initialize(1.0, "random", seed=1 + rep)
+        eng.advance(0.0)
+        w0 = time.perf_counter()
+        eng.advance(float(grid[-1]))
+        bare = time.perf_counter() - w0
+        eng.initialize(1.0, "random", seed=1 + rep)
+        blocks = [SampleBlock.allocate(replicas, n, np.arange(min(256, samples - k0)), -np.ones(min(256, samples - k0)),
+                                       np.float64) for k0 in range(0, samples, 256)]
+        eng.advance_samples(grid[:0], blocks[0])  # compiles
+        w0 = time.perf_counter()
+        for k0, blk in zip(range(0, samples, 256), blocks):
+            eng.advance_samples(grid[k0:k0 + 256], blk)
+        per_sample_block.append((time.perf_counter() - w0 - bare) / samples)
     return dict(case=name, n_particles=n, restitution=eps, replicas=replicas, samples=samples,
                 us_per_sample=1e6 * statistics.median(per_sample), us_per_sample_min=1e6 * min(per_sample),
                 us_per_sample_max=1e6 * max(per_sample), event_loop_share=statistics.median(loop_share),
+                us_per_sample_block=1e6 * statistics.median(per_sample_block),
+                us_per_sample_block_min=1e6 * min(per_sample_block),
+                us_per_sample_block_max=1e6 * max(per_sample_block),
                 repeats=repeats, arch=info.arch)
 
 
@@ -406,6 +427,10 @@ def table(doc: dict) -> str:
                      f"unit steps, 1 thread): {smp['us_per_sample']:.0f} us per sample beyond the event loop "
                      f"({smp['us_per_sample_min']:.0f}-{smp['us_per_sample_max']:.0f}); event loop "
                      f"{100 * smp['event_loop_share']:.0f} % of the wall time")
+        if "us_per_sample_block" in smp:
+            lines.append(f"  sampled inside the event loop (blocks of 256 samples a launch): "
+                         f"{smp['us_per_sample_block']:.1f} us per sample beyond the bare event loop "
+                         f"({smp['us_per_sample_block_min']:.1f}-{smp['us_per_sample_block_max']:.1f})")
     up = doc.get("startup")
     if up:
         lines.append("")

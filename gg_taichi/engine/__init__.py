@@ -6,6 +6,7 @@ times, the cell scan, stale predictions), ``scheduling`` (per-replica binary hea
 ``collision`` (the restitution applied at contact, TC and v* rules),
 ``restitution`` (collision laws, their named parameter slots and regularisations),
 ``placement`` (the initial state), ``sampling`` (snapshots, the momentum drift),
+``tamsd_stream`` (the time-averaged MSD accumulated while a run samples),
 ``rng`` (counter-based random numbers) and ``edmd`` (the Python API and the
 kernels' orchestration).
 """

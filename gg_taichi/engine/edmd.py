@@ -44,7 +44,7 @@ from .restitution import ConstantRestitution, Regularization, law_parameters
 from .sampling import MOMENTUM_TOLERANCE
 from .state import FieldTrees, State
 
-__all__ = ["EDMD", "Box", "Sample", "RunStats", "CollapseError", "EventLoopFailure", "PlacementError",
+__all__ = ["EDMD", "Box", "Sample", "SampleBlock", "RunStats", "CollapseError", "EventLoopFailure", "PlacementError",
            "fcc_positions", "COLLAPSE_REMEDY", "DEFAULT_CELL_FACTOR", "MOMENTUM_TOLERANCE"]
 
 #: cell edge in sphere diameters; chosen by ``make bench`` (docs/performance.md)
@@ -121,6 +121,35 @@ class Sample:
 
 
 @dataclass
+class SampleBlock:
+    """The host arrays one :meth:`EDMD.advance_samples` launch writes, for B sample times.
+
+    uslot, lslot: (B,) int32, each time's row in ``upos`` and in the log arrays, or -1;
+    upos: (R, Bu, N, 3) unwrapped positions [length]; lpos, lvel: (R, Bl, N, 3);
+    lcounts: (R, Bl, 3) int64 (collisions, crossings, stale events); lvirial: (R, Bl).
+    Arrays in the engine's working precision (an f32 run holds no f64).
+    """
+
+    uslot: np.ndarray
+    lslot: np.ndarray
+    upos: np.ndarray
+    lpos: np.ndarray
+    lvel: np.ndarray
+    lcounts: np.ndarray
+    lvirial: np.ndarray
+
+    @classmethod
+    def allocate(cls, replicas: int, n_particles: int, uslot, lslot, dtype) -> "SampleBlock":
+        """Buffers sized for the rows the slots name (one row at least: no empty kernel argument)."""
+        uslot = np.ascontiguousarray(uslot, dtype=np.int32)
+        lslot = np.ascontiguousarray(lslot, dtype=np.int32)
+        nu, nl = max(int(uslot.max(initial=-1)) + 1, 1), max(int(lslot.max(initial=-1)) + 1, 1)
+        R, N = int(replicas), int(n_particles)
+        return cls(uslot, lslot, np.zeros((R, nu, N, 3), dtype), np.zeros((R, nl, N, 3), dtype),
+                   np.zeros((R, nl, N, 3), dtype), np.zeros((R, nl, 3), np.int64), np.zeros((R, nl), dtype))
+
+
+@dataclass
 class RunStats:
     """Wall time of the event loop and kernel launches of everything ``advance`` did so far."""
 
@@ -194,6 +223,8 @@ class EDMD:
         self.log = EventLog(T, self.R, record_events, self.fp)
         self.done = T.field(ti.i32, self.R)
         self.jammed = T.field(ti.i32, self.R)  # 1: the replica's random placement jammed
+        self.next_sample = T.field(ti.i32, self.R)  # the block's next sample (_advance_samples)
+        self.drift_state = T.field(ti.i32, self.R)  # _advance_samples: 1 drifted (host removes it), 2 removed
         T.finalize()
         self._np_fp = np.float64 if self.fp == ti.f64 else np.float32  # host arrays the kernels see
         self.st.law_p.from_numpy(law_parameters(self.law, self.reg).astype(self._np_fp))
@@ -264,6 +295,107 @@ class EDMD:
             self.popped[r] = n
             unfinished += 1 - self.done[r]
         return unfinished
+
+    @ti.kernel
+    def _advance_samples(self, times: ti.types.ndarray(ndim=1), n_times: ti.i32, fresh: ti.i32,
+                         max_events: ti.i64, tolerance: float,
+                         upos: ti.types.ndarray(ndim=4), uslot: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                         lpos: ti.types.ndarray(ndim=4), lvel: ti.types.ndarray(ndim=4),
+                         lcounts: ti.types.ndarray(dtype=ti.i64, ndim=3), lvirial: ti.types.ndarray(ndim=2),
+                         lslot: ti.types.ndarray(dtype=ti.i32, ndim=1)) -> ti.i32:
+        """The event loop through a block of sample times, each sample written where it falls.
+
+        Per replica, as :meth:`_advance` does for one t_stop, but at each times[b] (sorted) the
+        state is sampled before the next event: the drift check of :meth:`_drifted` (in the
+        working precision; a replica that drifted stops there with drift_state 1, the host removes
+        the drift with the kernels :meth:`sample` uses and relaunches, so the removal stays out of
+        this kernel), then, with uslot[b] >= 0, the unwrapped positions into
+        upos[r, uslot[b]] and, with lslot[b] >= 0, positions, velocities, counts (collisions,
+        crossings, stale) and virial into lpos/lvel/lcounts/lvirial[r, lslot[b]].  At most
+        max_events events per replica per launch; the next launch (fresh = 0) goes on where it
+        stopped.  Returns the replicas that have not reached the block's end.
+        """
+        unfinished = 0
+        ti.loop_config(serialize=ti.static(self._serial))
+        for slot in range(self.R * ti.static(self._pad)):  # see self._pad
+            if slot % ti.static(self._pad) != 0:
+                continue
+            r = slot // ti.static(self._pad)
+            if fresh != 0:
+                self.next_sample[r] = 0
+                self.drift_state[r] = 0
+            n = ti.i64(0)
+            b = self.next_sample[r]
+            self.t_begin[r] = self.st.t_now[r]
+            while b < n_times and n < max_events:
+                t_stop = ti.cast(times[b], self.fp)
+                i = self.st.heap[r, 0]
+                t = self.st.heap_t[r, 0]
+                if t > t_stop:  # no event before the sample: take it
+                    if self._drifted_at(r, tolerance):
+                        self.drift_state[r] = 1  # the host removes the drift, then the sample is taken
+                        break
+                    self.drift_state[r] = 0
+                    self._write_sample(r, b, t_stop, upos, uslot, lpos, lvel, lcounts, lvirial, lslot)
+                    b += 1
+                    continue
+                self.st.t_now[r] = t
+                face = self.st.ev_x[r, i]
+                second = -1
+                if face >= 0:
+                    cells.cross(self.st, r, i, face, t)
+                else:
+                    j = self.st.ev_j[r, i]
+                    if prediction.stale(self.st, r, i, j):
+                        self.st.n_stale[r] = self.st.n_stale[r] + 1
+                    else:
+                        collision.collide(self.st, self.rules, self.log, r, i, j, t)
+                        second = j
+                for q in range(2):
+                    p = i if q == 0 else second
+                    if p >= 0:
+                        prediction.predict(self.st, r, p, face if q == 0 else -1)
+                n += 1
+            self.next_sample[r] = b
+            self.done[r] = 1 if b >= n_times else 0
+            self.popped[r] = n
+            unfinished += 1 - self.done[r]
+        return unfinished
+
+    @ti.func
+    def _drifted_at(self, r, tolerance) -> ti.i32:
+        """1 when replica r's mean velocity has drifted beyond the tolerance (sampling.drifted_replicas'
+        test, in the working precision) and its drift was not just removed (drift_state 2)."""
+        out = 0
+        if ti.static(self.momentum_tolerance < math.inf and self._N > 1):
+            if self.drift_state[r] != 2:
+                sv, sv2 = sampling.velocity_sums(self.st, r, ti.Vector([0.0, 0.0, 0.0], dt=self.fp))
+                mean = sv / self._N
+                drift = mean - self.st.v_drift[r]
+                v_th = ti.sqrt(ti.max(sv2 / self._N - mean.dot(mean), 0.0))
+                if ti.sqrt(drift.dot(drift)) > tolerance * v_th:
+                    out = 1
+        return out
+
+    @ti.func
+    def _write_sample(self, r, b, t, upos: ti.template(), uslot: ti.template(), lpos: ti.template(),
+                      lvel: ti.template(), lcounts: ti.template(), lvirial: ti.template(), lslot: ti.template()):
+        """Replica r's sample b at t (every event <= t done) into the block's rows."""
+        u = uslot[b]
+        if u >= 0:
+            for i in range(self._N):
+                sampling.write_position(self.st, upos, r, u, i, t)
+        k = lslot[b]
+        if k >= 0:
+            for i in range(self._N):
+                sampling.write_position(self.st, lpos, r, k, i, t)
+                v = self.st.vel[r, i]
+                for d in ti.static(range(3)):
+                    lvel[r, k, i, d] = v[d]
+            lcounts[r, k, 0] = self.st.n_coll[r]
+            lcounts[r, k, 1] = self.st.n_cross[r]
+            lcounts[r, k, 2] = self.st.n_stale[r]
+            lvirial[r, k] = self.st.virial[r]
 
     def _rebuild(self):
         """Counters cleared; cells, predictions and heaps from pos/vel, all particles at t_now.
@@ -473,6 +605,72 @@ class EDMD:
         up at one instant) or, with ``max_event_rate``, if a chunk's events per
         particle per unit time exceed it.
         """
+        self._drive(lambda chunk, first: self._advance(float(t_stop), chunk), t_stop, chunk_events)
+
+    def advance_samples(self, times, block: "SampleBlock", chunk_events: int | None = None) -> int:
+        """Run to each of the sorted ``times`` in one launch (a few where the event chunk ends first),
+        writing each sample into ``block`` where its slots say (:class:`SampleBlock`); the same
+        events, samples and drift removals as :meth:`sample`, without a launch per sample.
+        Returns the drift removals."""
+        times = np.ascontiguousarray(times, dtype=self._np_fp)
+        if times.size and times[0] < float(self.st.t_now.to_numpy().max()):
+            raise ValueError(f"sampling time {times[0]} is before the current time")
+        if self.info.loop_limit is not None:  # a capped backend: one launch per sample (see _sample_each)
+            return self._sample_each(times, block)
+        tol = self.momentum_tolerance if self.momentum_tolerance < math.inf else 0.0
+        removed = 0
+
+        def launch(chunk, first):
+            nonlocal removed
+            unfinished = self._advance_samples(times, times.size, int(first), chunk, tol, block.upos, block.uslot,
+                                               block.lpos, block.lvel, block.lcounts, block.lvirial, block.lslot)
+            while unfinished and self.momentum_tolerance < math.inf and self._N > 1:
+                drifted = self.drift_state.to_numpy() == 1  # replicas stopped at a sample to have drift removed
+                if not drifted.any():
+                    break
+                at = times[self.next_sample.to_numpy()]
+                for t in np.unique(at[drifted]):  # the removal of EDMD.sample: shift, then every event re-predicted
+                    which = (drifted & (at == t)).astype(np.int32)
+                    self._remove_drift(float(t), which)
+                    for lo in range(0, self._N, self._predict_chunk):
+                        self._predict_range(lo, min(lo + self._predict_chunk, self._N), which)
+                removed += int(drifted.sum())
+                self._mark_drift_removed(drifted.astype(np.int32))
+                unfinished = self._advance_samples(times, times.size, 0, chunk, tol, block.upos, block.uslot,
+                                                   block.lpos, block.lvel, block.lcounts, block.lvirial,
+                                                   block.lslot)
+            return unfinished
+
+        self._drive(launch, float(times[-1]) if times.size else 0.0, chunk_events)
+        self.stats.drift_removals += removed
+        return removed
+
+    @ti.kernel
+    def _mark_drift_removed(self, which: ti.types.ndarray()):
+        for r in range(self.R):
+            if which[r] != 0:
+                self.drift_state[r] = 2
+
+    def _sample_each(self, times, block: "SampleBlock") -> int:
+        """:meth:`advance_samples` by :meth:`sample`, a launch per sample: for backends that cap the
+        loop iterations of an invocation (lavapipe), which a block's sample writes would exceed."""
+        before = self.stats.drift_removals
+        for b, s in enumerate(self.sample(np.asarray(times, dtype=float))):
+            u, k = int(block.uslot[b]), int(block.lslot[b])
+            if u >= 0:
+                block.upos[:, u] = s.position
+            if k >= 0:
+                block.lpos[:, k] = s.position
+                block.lvel[:, k] = s.velocity
+                block.lcounts[:, k] = np.stack([s.n_collisions, s.n_crossings, s.n_stale], axis=-1)
+                if s.virial is not None:
+                    block.lvirial[:, k] = s.virial
+        return self.stats.drift_removals - before
+
+    def _drive(self, launch, t_stop: float, chunk_events: int | None = None) -> None:
+        """Call ``launch(chunk, first)`` (an event-loop kernel: events up to ``chunk`` per replica,
+        returns the replicas not done) until every replica is done, with the checks of
+        :meth:`advance` between chunks."""
         if not self._initialised:
             raise RuntimeError("call initialize() or set_state() before advance()")
         chunk = int(chunk_events or max(100_000, 200 * self._N))
@@ -481,9 +679,11 @@ class EDMD:
         t_start = time.perf_counter()
         rate_bound = self.max_event_rate is not None  # event counts read only when bounded
         events = self._events() if rate_bound else None
+        first = True
         try:
             while True:
-                unfinished = self._advance(float(t_stop), chunk)
+                unfinished = launch(chunk, first)
+                first = False
                 self.stats.calls += 1
                 if unfinished == 0:
                     break

@@ -97,6 +97,14 @@ def write_particle(st: ti.template(), pos: ti.template(), vel: ti.template(), r,
 
 
 @ti.func
+def write_position(st: ti.template(), out: ti.template(), r, k, i, t):
+    """out[r, k, i] = the unwrapped position of particle i at t (sample k of a block)."""
+    x = position_at(st, r, i, t) + ti.cast(st.img[r, i], st.fp) * ti.static(st.box_length)
+    for d in ti.static(range(3)):
+        out[r, k, i, d] = x[d]
+
+
+@ti.func
 def write_replica(st: ti.template(), counts: ti.template(), virial: ti.template(), moments: ti.template(), r):
     """counts[r] = (collisions, crossings, stale), virial[r], moments[r] = (sum of v, sum of |v|^2)."""
     counts[r, 0] = st.n_coll[r]

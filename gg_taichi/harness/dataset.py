@@ -9,9 +9,10 @@ Schema (issue 3):
 coords  replica, time (log grid with 0), particle, spatial (x, y, z),
         t_uniform (uniform grid), lag and length (time-averaged MSD)
 data    temperature(replica, time), msd(replica, time), n_collisions, n_events;
-        position/velocity(replica, time, particle, spatial) with trajectories;
-        uniform_position(replica, t_uniform, particle, spatial) with
-        trajectories and a uniform grid; tamsd(length, lag), tamsd_sem, tamsd_eb;
+        position/velocity(replica, time, particle, spatial) with output.trajectories
+        log or uniform; uniform_position(replica, t_uniform, particle, spatial) with
+        uniform and a uniform grid; tamsd(length, lag), tamsd_sem, tamsd_eb (accumulated
+        during the run);
         min_gap, momentum, compressibility(replica, time) with output.invariants.
 attrs   CF-1.10 globals, the spec (YAML) and its hash, versions, git commit,
         arch, precision, seed, wall time, collisions/s, host, complete.
@@ -57,19 +58,18 @@ VARIABLES = {
 }
 
 
-def stored_variables(spec, has_uniform: bool, trajectories: bool) -> tuple[list[str], bool]:
-    """(the data variables a run writes before its TAMSD, whether the uniform positions go to a scratch file).
-
-    With a uniform grid the positions on it are kept: in the dataset with trajectories, else in a scratch
-    file beside it, removed once the TAMSD is computed. :mod:`.estimate` sizes a run from this list."""
+def stored_variables(spec, has_uniform: bool, trajectories: str) -> list[str]:
+    """The data variables a run writes before its TAMSD, for ``output.trajectories`` (none | log |
+    uniform). The TAMSD accumulates during the run: no positions are stored unless asked for, and no
+    scratch file is written. :mod:`.estimate` sizes a run from this list."""
     names = ["temperature", "msd", "n_collisions", "n_events"]
     if spec.model == "edmd" and getattr(spec.output, "invariants", False):
         names += ["min_gap", "momentum", "compressibility"]
-    if trajectories:
+    if trajectories in ("log", "uniform"):
         names += ["position", "velocity"]
-    if has_uniform and trajectories:
+    if has_uniform and trajectories == "uniform":
         names.append("uniform_position")
-    return names, has_uniform and not trajectories
+    return names
 
 
 def git_commit() -> str:
@@ -92,12 +92,11 @@ class DatasetWriter:
     """
 
     def __init__(self, path, *, spec, spec_yaml: str, spec_hash: str, time, t_uniform,
-                 n_particles: int, trajectories: bool):
+                 n_particles: int, trajectories: str):
         import netCDF4
 
         self.path = Path(path)
         self.tmp = self.path.with_name(f".{self.path.name}.tmp-{os.getpid()}")
-        self.scratch = None
         self.nc = netCDF4.Dataset(self.tmp, "w", format="NETCDF4")
         nc = self.nc
         R = spec.replicas
@@ -114,18 +113,10 @@ class DatasetWriter:
         v.long_name = "Cartesian component"
         v.units = "1"
         self.has_uniform = t_uniform is not None
-        names, scratch = stored_variables(spec, self.has_uniform, trajectories)
+        names = stored_variables(spec, self.has_uniform, trajectories)
         if self.has_uniform:
             nc.createDimension("t_uniform", len(t_uniform))
             self._coord("t_uniform", ("t_uniform",), "f8", t_uniform, "time", "uniform sampling grid")
-            if scratch:  # the TAMSD needs them: keep them in a scratch file next to the dataset
-                self.scratch = self.path.with_name(f".{self.path.name}.scratch-{os.getpid()}")
-                self.snc = netCDF4.Dataset(self.scratch, "w", format="NETCDF4")
-                for d, n in (("replica", R), ("t_uniform", len(t_uniform)),
-                             ("particle", n_particles), ("spatial", 3)):
-                    self.snc.createDimension(d, n)
-                self.snc.createVariable("uniform_position", "f8", VARIABLES["uniform_position"][0],
-                                        chunksizes=chunk_shape(R, len(t_uniform), n_particles))
         for name in names:
             dims, dtype, units, long_name = VARIABLES[name]
             chunks = chunk_shape(R, len(t_uniform), n_particles) if name == "uniform_position" else None
@@ -167,19 +158,12 @@ class DatasetWriter:
             value = getattr(res, name)
             if value is not None and name in self.nc.variables:
                 self.nc.variables[name][sl] = value
-        if res.uniform_position is not None:
-            target = self.snc if self.scratch is not None else self.nc
-            target.variables["uniform_position"][sl] = res.uniform_position
+        if res.uniform_position is not None and "uniform_position" in self.nc.variables:
+            self.nc.variables["uniform_position"][sl] = res.uniform_position
 
     def write_uniform(self, start: int, k0: int, block) -> None:
         """Stream a block of uniform-grid samples (count, n, N, 3) of replicas start.."""
-        target = self.snc if self.scratch is not None else self.nc
-        target.variables["uniform_position"][start:start + block.shape[0], k0:k0 + block.shape[1]] = block
-
-    def uniform_positions(self):
-        """The uniform-grid positions as a netCDF variable (read in chunks)."""
-        src = self.snc if self.scratch is not None else self.nc
-        return src.variables["uniform_position"]
+        self.nc.variables["uniform_position"][start:start + block.shape[0], k0:k0 + block.shape[1]] = block
 
     def write_tamsd(self, result) -> None:
         """The time-averaged MSD on its (length, lag) grid, from the analysis module."""
@@ -204,7 +188,6 @@ class DatasetWriter:
         """Close and rename into place (atomic on one filesystem)."""
         self.nc.close()
         self.nc = None
-        self._drop_scratch()
         os.replace(self.tmp, self.path)
         return self.path
 
@@ -215,17 +198,7 @@ class DatasetWriter:
             except Exception:  # noqa: BLE001 - best effort while unwinding
                 pass
             self.nc = None
-        self._drop_scratch()
         self.tmp.unlink(missing_ok=True)
-
-    def _drop_scratch(self):
-        if self.scratch is not None:
-            try:
-                self.snc.close()
-            except Exception:  # noqa: BLE001
-                pass
-            self.scratch.unlink(missing_ok=True)
-            self.scratch = None
 
     def __enter__(self):
         return self

@@ -1,4 +1,4 @@
-"""What a run will cost before it runs: the dataset's size on disk, the scratch file beside it, the
+"""What a run will cost before it runs: the dataset's size on disk, the
 peak host memory and a rough run time (``gg-taichi check``; ``gg-taichi run`` refuses a dataset that
 would not fit on the disk).
 
@@ -22,7 +22,7 @@ from .. import specs
 from ..sbm.schedule import step_schedule
 from ..theory import kinetic
 from . import dataset
-from .tasks import UNIFORM_BLOCK, n_particles
+from .tasks import LOG_BLOCK, UNIFORM_BLOCK, n_particles
 
 #: the engine's event loop on the paper scene (N = 1000, 2 threads; ``make bench``, 2-core AMD EPYC, 2026-12)
 EDMD_COLLISIONS_PER_S = 4.9e5
@@ -34,11 +34,8 @@ HOST_S_PER_PARTICLE_SAMPLE = 1.3e-7
 COMPILE_S = (7.0, 16.0)
 #: the engine's state per particle (engine/state.py: records, heap, cells), f64 and f32
 ENGINE_BYTES_PER_PARTICLE = {"f64": 160, "f32": 100}
-#: the TAMSD's working memory at most (analysis.tamsd's default budget)
-TAMSD_MEMORY = 512e6
 #: the process itself: Python, NumPy, Taichi's runtime (a tiny run's peak RSS: 161 MB); SciPy and the analysis
-#: on top when the run computes a TAMSD. With the TAMSD's ~3 copies of a replica's particle chunk this gives
-#: 0.99 GB for the default experiment, whose peak RSS is 1.06 GB (the estimate is rough)
+#: on top when the run computes a TAMSD
 PROCESS_BYTES, ANALYSIS_BYTES = 160e6, 80e6
 #: the file's HDF5 structure and attributes beyond the spec's text (measured: 20-25 kB)
 HEADER_BYTES = 24 << 10
@@ -50,8 +47,7 @@ DISK_MARGIN = 64 << 20
 class RunEstimate:
     """The cost of one (expanded) spec. Bytes are exact for the stored variables; seconds are rough."""
 
-    dataset_bytes: int
-    scratch_bytes: int  #: uniform positions held beside the dataset until the TAMSD is computed, then removed
+    dataset_bytes: int  #: the only file a run writes (the TAMSD accumulates during the run: no scratch file)
     memory_bytes: int  #: peak host memory of a local run (engine state, the recorder's arrays, the TAMSD)
     work: float  #: expected collisions (EDMD) or particle-steps (SBM)
     unit: str
@@ -59,17 +55,10 @@ class RunEstimate:
     engine_s: float  #: work at the reference rate
     sampling_s: float  #: host cost of the samples
 
-    @property
-    def disk_bytes(self) -> int:
-        """The most disk the run holds at once: the dataset and its scratch file."""
-        return self.dataset_bytes + self.scratch_bytes
-
     def lines(self) -> list[str]:
         rate = EDMD_COLLISIONS_PER_S if self.unit == "collisions" else SBM_PARTICLE_STEPS_PER_S
         t_lo, t_hi = self.engine_s + self.sampling_s + COMPILE_S[0], self.engine_s + self.sampling_s + COMPILE_S[1]
-        out = [f"dataset {_size(self.dataset_bytes)}"
-               + (f" (+ {_size(self.scratch_bytes)} scratch beside it while the TAMSD is computed)"
-                  if self.scratch_bytes else ""),
+        out = [f"dataset {_size(self.dataset_bytes)}",
                f"peak memory ~{_size(self.memory_bytes)}",
                f"run time ~{_seconds(t_lo)} to {_seconds(t_hi)}: engine {_seconds(self.engine_s)} "
                f"({self.work:.3g} {self.unit} at {rate:.2g}/s), sampling {_seconds(self.sampling_s)} "
@@ -89,12 +78,17 @@ def _seconds(s: float) -> str:
     return f"{s:.2g} s" if s < 100 else f"{s / 60:.3g} min"
 
 
-def _tamsd_cells(n_uniform: int) -> tuple[int, int]:
-    """(lengths, lags) of the TAMSD grid that a run computes (analysis.tamsd's default, log-spaced, distinct)."""
-    from ..analysis.tamsd import DEFAULT_LAGS, DEFAULT_LENGTHS, log_spaced_steps
+def _tamsd_steps(n_uniform: int):
+    """(lag steps, length steps) of the TAMSD grid that a run computes (tasks.tamsd_steps)."""
+    from .tasks import tamsd_steps
 
-    k_max = n_uniform - 1
-    return len(log_spaced_steps(k_max, DEFAULT_LENGTHS)), len(log_spaced_steps(k_max, DEFAULT_LAGS))
+    return tamsd_steps(n_uniform)
+
+
+def _tamsd_cells(n_uniform: int) -> tuple[int, int]:
+    """(lengths, lags) of the TAMSD grid that a run computes (log-spaced, distinct)."""
+    lags, lengths = _tamsd_steps(n_uniform)
+    return len(lengths), len(lags)
 
 
 def _collisions(spec) -> float:
@@ -124,14 +118,14 @@ def _particle_steps(spec, grid) -> float:
     return float(steps) * sb.n_particles * spec.replicas
 
 
-def storage(spec) -> tuple[int, int]:
-    """(dataset bytes, scratch bytes) of an expanded spec, from the dataset's schema; cheap (no SciPy unless
-    the run computes a TAMSD, whose grid it sizes), so ``run`` checks the disk with it before anything runs."""
+def storage(spec) -> int:
+    """The dataset's bytes of an expanded spec, from the dataset's schema; cheap (no SciPy), so ``run``
+    checks the disk with it before anything runs."""
     n, R = n_particles(spec), spec.replicas
     t_log, t_uni = specs.log_times(spec), specs.uniform_times(spec)
     n_log, n_uni = len(t_log), (0 if t_uni is None else len(t_uni))
     sizes = {"replica": R, "time": n_log, "particle": n, "spatial": 3, "t_uniform": n_uni}
-    names, scratch = dataset.stored_variables(spec, t_uni is not None, spec.output.trajectories)
+    names = dataset.stored_variables(spec, t_uni is not None, spec.output.trajectories)
     if t_uni is not None and n_uni > 1:
         sizes["length"], sizes["lag"] = _tamsd_cells(n_uni)
         names = names + ["tamsd", "tamsd_sem", "tamsd_eb", "tamsd_replica"]
@@ -143,7 +137,7 @@ def storage(spec) -> tuple[int, int]:
         return math.prod(-(-sizes[d] // c) * c for d, c in zip(dims, chunks)) * np.dtype(dtype).itemsize
 
     coords = 8 * (n_log + n_uni) + 4 * (R + n) + HEADER_BYTES + len(spec.to_yaml())
-    return int(sum(nbytes(v) for v in names) + coords), int(nbytes("uniform_position") if scratch else 0)
+    return int(sum(nbytes(v) for v in names) + coords)
 
 
 def estimate(spec) -> RunEstimate:
@@ -152,9 +146,12 @@ def estimate(spec) -> RunEstimate:
     t_log, t_uni = specs.log_times(spec), specs.uniform_times(spec)
     n_log, n_uni = len(t_log), (0 if t_uni is None else len(t_uni))
     grid = np.union1d(t_log, t_uni) if t_uni is not None else t_log
-    data, scratch_bytes = storage(spec)
-    log_arrays = (4 + 3) * R * n_log * 8 + (2 * R * n_log * n * 3 * 8 if spec.output.trajectories else 0)
-    uniform_buffer = R * min(UNIFORM_BLOCK, n_uni) * n * 3 * 8 if n_uni else 0
+    data = storage(spec)
+    item = 8 if spec.backend.precision == "f64" else 4
+    keep = spec.output.trajectories in ("log", "uniform")
+    log_arrays = (4 + 3) * R * n_log * 8 + (2 * R * n_log * n * 3 * 8 if keep else 0)
+    # a sampling block: uniform positions, log positions and velocities, in the working precision
+    block = R * n * 3 * item * (min(UNIFORM_BLOCK, n_uni) + 2 * min(LOG_BLOCK, n_log))
     if spec.model == "sbm":
         work, unit, rate = _particle_steps(spec, grid), "particle-steps", SBM_PARTICLE_STEPS_PER_S
         state = 6 * 8 * R * n  # x, v and the snapshot copies
@@ -162,24 +159,29 @@ def estimate(spec) -> RunEstimate:
         work, unit, rate = _collisions(spec), "collisions", EDMD_COLLISIONS_PER_S
         state = ENGINE_BYTES_PER_PARTICLE[spec.backend.precision] * R * n
     tamsd_memory = 0.0
-    if n_uni > 1:  # one replica's particle chunk over all times, read, copied and buffered by netCDF: ~3 copies
-        tamsd_memory = ANALYSIS_BYTES + 3 * min(TAMSD_MEMORY, 24.0 * n_uni * n)
-    memory = PROCESS_BYTES + state + log_arrays + uniform_buffer + tamsd_memory
-    return RunEstimate(dataset_bytes=data, scratch_bytes=scratch_bytes, memory_bytes=int(memory),
+    if n_uni > 1:  # the streaming TAMSD's state and its traces, on the device and copied to the host
+        from ..analysis.tamsd import WINDOW, lag_levels
+
+        lags, lengths = _tamsd_steps(n_uni)
+        levels = int(lag_levels(lags).max()) + 1
+        per_particle = item * (3 + 3 * levels * WINDOW + 3 * lags.size) + (item + 8) * lags.size * lengths.size
+        tamsd_memory = ANALYSIS_BYTES + R * n * per_particle
+        if spec.output.trajectories == "uniform":
+            tamsd_memory += R * n * 3 * 8 * min(UNIFORM_BLOCK, n_uni)  # the block copied out in float64
+    memory = PROCESS_BYTES + state + log_arrays + block + tamsd_memory
+    return RunEstimate(dataset_bytes=data, memory_bytes=int(memory),
                        work=work, unit=unit, samples=int(grid.size), engine_s=work / rate,
                        sampling_s=grid.size * R * n * HOST_S_PER_PARTICLE_SAMPLE)
 
 
 def check_disk(spec, out: Path) -> None:
-    """Refuse (SpecError, one line) a run whose dataset and scratch file would not fit on the disk of ``out``."""
-    data, scratch = storage(spec)
+    """Refuse (SpecError, one line) a run whose dataset would not fit on the disk of ``out``."""
+    data = storage(spec)
     folder = Path(out).parent
     while not folder.exists() and folder != folder.parent:
         folder = folder.parent
     free = shutil.disk_usage(folder).free
-    if data + scratch + DISK_MARGIN > free:
+    if data + DISK_MARGIN > free:
         raise specs.SpecError(
-            f"{out}: the run needs {_size(data + scratch)} on disk ({_size(data)} dataset"
-            + (f" + {_size(scratch)} scratch" if scratch else "")
-            + f") and {folder} has {_size(free)} free; free space, write elsewhere with -o, or shorten "
-            "sampling.uniform_t_max / turn output.trajectories off")
+            f"{out}: the run needs {_size(data)} on disk and {folder} has {_size(free)} free; free space, "
+            "write elsewhere with -o, or keep fewer trajectories (output.trajectories: log or none)")

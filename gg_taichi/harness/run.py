@@ -83,14 +83,19 @@ def run_one(spec, out: Path, *, arch=None, force=False, client=None, progress=Tr
     writer = dataset.DatasetWriter(out, spec=spec, spec_yaml=yaml_text, spec_hash=h, time=t_log,
                                    t_uniform=t_uni, n_particles=tasks.n_particles(spec),
                                    trajectories=spec.output.trajectories)
+    keep_uniform = t_uni is not None and spec.output.trajectories == "uniform"
     with writer:
-        results = []
+        results, traces = [], []
+        write_s = 0.0  # the dataset's writes (the streamed uniform positions are in the tasks' record_s)
         if client is None:
             for start, count in blocks:
                 res = tasks.run_task(yaml_text, start, count, arch, progress=bar,
-                                     uniform_sink=writer.write_uniform if t_uni is not None else None)
+                                     uniform_sink=writer.write_uniform if keep_uniform else None)
+                t_w = time.perf_counter()
                 writer.write_task(res)
+                write_s += time.perf_counter() - t_w
                 results.append(_summary(res))
+                traces.append((res.start, res.tamsd_traces, res.tamsd_lag_steps, res.tamsd_length_steps))
         else:
             from distributed import as_completed
 
@@ -99,14 +104,19 @@ def run_one(spec, out: Path, *, arch=None, force=False, client=None, progress=Tr
                 res = fut.result()
                 writer.write_task(res)
                 results.append(_summary(res))
+                traces.append((res.start, res.tamsd_traces, res.tamsd_lag_steps, res.tamsd_length_steps))
                 del res
         bar.close()
         incomplete = [r["incomplete"] for r in results if r["incomplete"]]
-        if t_uni is not None and not incomplete:
-            from ..analysis import tamsd
+        if t_uni is not None and not incomplete:  # the TAMSD accumulated by the tasks, replicas in order
+            from ..analysis import tamsd_from_traces
 
-            dt = spec.sampling.uniform_dt
-            writer.write_tamsd(tamsd(writer.uniform_positions(), dt))
+            t_w = time.perf_counter()
+            traces.sort(key=lambda r: r[0])
+            writer.write_tamsd(tamsd_from_traces(np.concatenate([r[1] for r in traces]), spec.sampling.uniform_dt,
+                                                 traces[0][2], traces[0][3]))
+            write_s += time.perf_counter() - t_w
+        del traces
         collisions = int(sum(r["collisions"] for r in results))
         engine_wall = max(r["wall_s"] for r in results)
         loop_s = sum(r["event_loop_s"] for r in results)
@@ -116,6 +126,9 @@ def run_one(spec, out: Path, *, arch=None, force=False, client=None, progress=Tr
             wall_time_s=float(time.perf_counter() - wall0), engine_wall_time_s=float(engine_wall),
             collisions=collisions, event_loop_s=float(loop_s),
             collisions_per_s=float(collisions / max(loop_s, 1e-12)),
+            compile_s=float(sum(r["compile_s"] for r in results)),
+            tamsd_s=float(sum(r["tamsd_s"] for r in results)),
+            sampling_s=float(sum(r["record_s"] for r in results)), write_s=float(write_s),
             particle_steps_per_s=float(sum(r["particle_steps"] for r in results) / max(loop_s, 1e-12)),
             tasks=len(blocks), complete=("false" if incomplete else "true"),
             incomplete_reason=(incomplete[0] if incomplete else ""))
@@ -144,6 +157,8 @@ def _remove_stale_temporaries(out: Path) -> None:
 def _summary(res) -> dict:
     return dict(collisions=int(res.n_collisions[:, max(res.n_done - 1, 0)].sum()),
                 wall_s=res.wall_s, event_loop_s=res.extra.get("event_loop_s", res.wall_s),
+                compile_s=res.extra.get("compile_s", 0.0), tamsd_s=res.extra.get("tamsd_s", 0.0),
+                record_s=res.extra.get("record_s", 0.0),
                 particle_steps=res.extra.get("particle_steps", 0), arch=res.arch, precision=res.precision,
                 taichi=res.taichi_version, incomplete=res.incomplete)
 

@@ -26,8 +26,8 @@ class TaskResult:
     n_collisions, n_events: (count, n_time) int64;
     min_gap, momentum, compressibility: (count, n_time) with ``output.invariants``
     (see :func:`invariants`), else None;
-    position, velocity: (count, n_time, N, 3) or None (trajectories off);
-    uniform_position: (count, n_uniform, N, 3) or None (no uniform grid).
+    position, velocity: (count, n_time, N, 3) or None (``output.trajectories: none``);
+    uniform_position: (count, n_uniform, N, 3) or None (kept only at ``uniform``, when not streamed out).
     """
 
     start: int
@@ -49,6 +49,11 @@ class TaskResult:
     incomplete: str | None = None  # why the run stopped early, if it did
     n_done: int = 0  # log-grid samples taken
     extra: dict = field(default_factory=dict)
+    #: (count, N, n_lengths, n_lags) per-particle delta^2(lag; length) of Eq. 3, accumulated during the
+    #: run (engine.tamsd_stream), with its grids in uniform samples; None without a uniform grid
+    tamsd_traces: np.ndarray | None = None
+    tamsd_lag_steps: np.ndarray | None = None
+    tamsd_length_steps: np.ndarray | None = None
 
 
 def engine_for(spec, replicas: int, **overrides):
@@ -138,20 +143,36 @@ def smoke_test(spec) -> None:
         raise RuntimeError("the event loop ran no collisions in a small gas")
 
 
-#: uniform-grid samples buffered before they go to a sink (bounds memory)
+#: uniform-grid samples per sampling block: one launch samples them, then the TAMSD kernel takes them in
+#: and, at output.trajectories: uniform, they go to the sink (bounds memory: R x 256 x N x 3 floats)
 UNIFORM_BLOCK = 256
+#: log-grid samples per sampling block (their positions and velocities are held until the block ends)
+LOG_BLOCK = 64
+
+
+def tamsd_steps(n_uniform: int) -> tuple[np.ndarray, np.ndarray]:
+    """(lag steps, length steps) of a run's TAMSD: the analysis's default log-spaced grids in samples
+    (:func:`gg_taichi.analysis.tamsd`), fixed before the run since the TAMSD accumulates during it."""
+    from ..analysis.tamsd import DEFAULT_LAGS, DEFAULT_LENGTHS, log_spaced_steps
+
+    return log_spaced_steps(n_uniform - 1, DEFAULT_LAGS), log_spaced_steps(n_uniform - 1, DEFAULT_LENGTHS)
 
 
 class _Recorder:
-    """The spec's sampling grids and the arrays a task fills, shared by EDMD and SBM.
+    """The spec's sampling grids, cut into blocks, and the arrays a task fills; shared by EDMD and SBM.
 
-    ``grid`` merges the log grid (T, MSD, counts, trajectories) and the uniform grid
-    (positions for the TAMSD); uniform positions are held whole or streamed to
-    ``uniform_sink`` in blocks of :data:`UNIFORM_BLOCK` samples.
+    ``grid`` merges the log grid (T, MSD, counts, trajectories) and the uniform grid (the TAMSD's
+    input); :meth:`blocks` yields the grid in blocks with their :class:`~gg_taichi.engine.edmd.SampleBlock`
+    buffers, and :meth:`take` records a filled block: log samples into the log arrays, uniform ones into
+    the streaming TAMSD (:class:`~gg_taichi.engine.tamsd_stream.TamsdStream`) and, at
+    ``output.trajectories: uniform`` (or ``keep_uniform``), to ``uniform_sink`` or into the result.
     """
 
-    def __init__(self, spec, start: int, count: int, n: int, mass: float, uniform_sink=None):
-        self.start, self.count, self.mass, self.sink = start, count, mass, uniform_sink
+    def __init__(self, spec, start: int, count: int, n: int, mass: float, dtype, uniform_sink=None,
+                 keep_uniform: bool = False):
+        from ..engine.tamsd_stream import TamsdStream
+
+        self.start, self.count, self.mass, self.sink, self.dtype = start, count, mass, uniform_sink, dtype
         self.n = n
         self.t_log = specs_mod.log_times(spec)
         self.t_uni = specs_mod.uniform_times(spec)
@@ -162,19 +183,28 @@ class _Recorder:
         self.idx_log = np.cumsum(self.in_log) - 1  # position of grid[k] in the log grid
         self.idx_uni = np.cumsum(self.in_uni) - 1
         nt = self.t_log.size
-        keep = spec.output.trajectories
+        level = spec.output.trajectories
         self.temperature = np.full((count, nt), np.nan)
         self.msd = np.full((count, nt), np.nan)
         self.n_coll = np.zeros((count, nt), np.int64)
         self.n_ev = np.zeros((count, nt), np.int64)
+        keep = level in ("log", "uniform")
         self.pos = np.full((count, nt, n, 3), np.nan) if keep else None
         self.vel = np.full((count, nt, n, 3), np.nan) if keep else None
-        self.upos = None
+        self.keep_uniform = self.t_uni is not None and (level == "uniform" or keep_uniform)
+        self.upos = (np.full((count, self.t_uni.size, n, 3), np.nan)
+                     if self.keep_uniform and uniform_sink is None else None)
+        self.stream = None
         if self.t_uni is not None:
-            rows = self.t_uni.size if uniform_sink is None else min(UNIFORM_BLOCK, self.t_uni.size)
-            self.upos = np.full((count, rows, n, 3), np.nan)
+            from ..analysis.tamsd import WINDOW, lag_levels
+
+            lags, lengths = tamsd_steps(self.t_uni.size)
+            self.stream = TamsdStream(count, n, self.t_uni.size, lags, lengths, lag_levels(lags, WINDOW), WINDOW,
+                                      dtype=dtype)
+        self.tamsd_s = 0.0  # seconds in the TAMSD kernel
         self.x0 = None
-        self.n_done = 0
+        self.n_done = 0  # log samples taken
+        self.n_grid_done = 0  # grid samples taken
         self.box = None
         if spec.model == "edmd" and _invariants(spec):
             self.box = (spec.system.box_length, spec.system.radius)
@@ -183,32 +213,71 @@ class _Recorder:
             self.compressibility = np.full((count, nt), np.nan)
             self._last = None  # (t, T, virial) at the previous log sample
 
-    def record(self, k: int, position, velocity, n_collisions, n_events, virial=None) -> None:
-        """Sample k of ``grid``: positions unwrapped (R, N, 3), velocities, counts (R,);
-        ``virial`` (R,): the engine's collision virial sum, with invariants."""
-        if self.x0 is None:
-            self.x0 = position.copy()
-        if self.in_log[k]:
-            j = self.idx_log[k]
-            self.temperature[:, j] = self.mass * (velocity**2).sum(-1).mean(-1) / 3.0
-            self.msd[:, j] = ((position - self.x0) ** 2).sum(-1).mean(-1)
-            self.n_coll[:, j] = n_collisions
-            self.n_ev[:, j] = n_events
-            if self.box is not None:
-                self._record_invariants(j, position, velocity, virial)
-            if self.pos is not None:
-                self.pos[:, j] = position
-                self.vel[:, j] = velocity
-            self.n_done = j + 1
-        if self.in_uni[k]:
-            ku = self.idx_uni[k]
-            if self.sink is None:
-                self.upos[:, ku] = position
-            else:
-                b = ku % self.upos.shape[1]
-                self.upos[:, b] = position
-                if b == self.upos.shape[1] - 1 or ku == self.t_uni.size - 1:
-                    self.sink(self.start, ku - b, self.upos[:, :b + 1])
+    def blocks(self):
+        """(k0, k1, SampleBlock) over the grid: at most UNIFORM_BLOCK uniform and LOG_BLOCK log samples each."""
+        from ..engine.edmd import SampleBlock
+
+        k0, n = 0, self.grid.size
+        cu = np.concatenate([[0], np.cumsum(self.in_uni)])
+        cl = np.concatenate([[0], np.cumsum(self.in_log)])
+        while k0 < n:
+            k1 = min(int(np.searchsorted(cu, cu[k0] + UNIFORM_BLOCK, side="right")) - 1,
+                     int(np.searchsorted(cl, cl[k0] + LOG_BLOCK, side="right")) - 1, n)
+            k1 = max(k1, k0 + 1)
+            sl = slice(k0, k1)
+            uslot = np.where(self.in_uni[sl], self.idx_uni[sl] - cu[k0], -1)
+            lslot = np.where(self.in_log[sl], self.idx_log[sl] - cl[k0], -1)
+            yield k0, k1, SampleBlock.allocate(self.count, self.n, uslot, lslot, self.dtype)
+            k0 = k1
+
+    def compile(self) -> None:
+        """Compile the TAMSD kernel (or load it from the offline cache) before the timed part."""
+        if self.stream is not None:
+            self.stream.compile()
+
+    def take(self, k0: int, block, n_taken: int | None = None, virial: bool = False) -> None:
+        """Record grid samples k0 .. k0 + n_taken - 1 from a filled ``block`` (all of it by default)."""
+        n_taken = block.uslot.size if n_taken is None else int(n_taken)
+        if n_taken <= 0:
+            return
+        if self.x0 is None:  # the MSD's origin: the grid's first sample
+            k = 0
+            self.x0 = (block.lpos[:, block.lslot[k]] if block.lslot[k] >= 0
+                       else block.upos[:, block.uslot[k]]).astype(np.float64)
+        for k in range(n_taken):
+            row = block.lslot[k]
+            if row >= 0:
+                self._record_log(self.idx_log[k0 + k], block.lpos[:, row], block.lvel[:, row],
+                                 block.lcounts[:, row], block.lvirial[:, row] if virial else None)
+        rows = block.uslot[:n_taken]
+        nu = int((rows >= 0).sum())
+        if nu:
+            ku = int(self.idx_uni[k0 + int(np.argmax(rows >= 0))])
+            t0 = time.perf_counter()
+            self.stream.add(block.upos[:, :nu])
+            self.tamsd_s += time.perf_counter() - t0
+            if self.keep_uniform:
+                x = block.upos[:, :nu].astype(np.float64)
+                if self.sink is not None:
+                    self.sink(self.start, ku, x)
+                else:
+                    self.upos[:, ku:ku + nu] = x
+        self.n_grid_done = k0 + n_taken
+
+    def _record_log(self, j, position, velocity, counts, virial) -> None:
+        """Log sample j: positions unwrapped (R, N, 3), velocities, counts (R, 3), virial (R,) or None."""
+        position = position.astype(np.float64)
+        velocity = velocity.astype(np.float64)
+        self.temperature[:, j] = self.mass * (velocity**2).sum(-1).mean(-1) / 3.0
+        self.msd[:, j] = ((position - self.x0) ** 2).sum(-1).mean(-1)
+        self.n_coll[:, j] = counts[:, 0]
+        self.n_ev[:, j] = counts[:, 0] + counts[:, 1]
+        if self.box is not None:
+            self._record_invariants(j, position, velocity, np.asarray(virial, dtype=np.float64))
+        if self.pos is not None:
+            self.pos[:, j] = position
+            self.vel[:, j] = velocity
+        self.n_done = j + 1
 
     def _record_invariants(self, j, position, velocity, virial):
         """Min gap, momentum, and the compressibility Z from the collision virial over (t_prev, t]
@@ -218,57 +287,73 @@ class _Recorder:
         if self._last is not None and t > self._last[0]:
             t0, T0, W0 = self._last
             self.compressibility[:, j] = virial_compressibility(virial - W0, self.n, 0.5 * (T + T0), t - t0)
-        self._last = (t, T, np.asarray(virial, dtype=np.float64))
+        self._last = (t, T, virial)
 
     def result(self, wall_s, info, incomplete=None, extra=None) -> TaskResult:
-        upos = None if self.sink is not None else self.upos  # streamed out already
         inv = ((self.min_gap, self.momentum, self.compressibility) if self.box is not None
                else (None, None, None))
+        traces = None
+        if self.stream is not None and incomplete is None:
+            traces = self.stream.values()
         return TaskResult(start=self.start, count=self.count, temperature=self.temperature, msd=self.msd,
                           n_collisions=self.n_coll, n_events=self.n_ev, position=self.pos,
-                          velocity=self.vel, uniform_position=upos, wall_s=wall_s, arch=info.arch,
+                          velocity=self.vel, uniform_position=self.upos, wall_s=wall_s, arch=info.arch,
                           precision=info.precision, taichi_version=info.taichi_version,
                           min_gap=inv[0], momentum=inv[1], compressibility=inv[2],
-                          incomplete=incomplete, n_done=self.n_done, extra=extra or {})
+                          incomplete=incomplete, n_done=self.n_done, extra=extra or {},
+                          tamsd_traces=traces,
+                          tamsd_lag_steps=None if self.stream is None else self.stream.lag_steps,
+                          tamsd_length_steps=None if self.stream is None else self.stream.length_steps)
 
 
 def run_task(spec_yaml: str, start: int, count: int, arch: str | None = None,
-             progress=None, uniform_sink=None) -> TaskResult:
+             progress=None, uniform_sink=None, keep_uniform: bool = False) -> TaskResult:
     """Run replicas [start, start+count) of the spec given as YAML text.
 
     Picklable entry point for Dask workers: the spec travels as YAML and each
     worker process initialises its Taichi backend once.  ``progress(t, work, loop_s)`` is
-    called after each sample, if given, with the work so far (collisions of EDMD, particle-steps of
-    the SBM) and the seconds spent in the engine's loop (compile and sampling I/O excluded).  Before
-    the first compile it is called once as ``progress.compiling()`` when it has that method.  With ``uniform_sink(start, k0,
-    block)`` the uniform-grid positions stream out in blocks of
-    :data:`UNIFORM_BLOCK` samples (block: (count, n, N, 3), samples k0..k0+n-1)
-    instead of being held until the end.
+    called after each sampling block, if given, with the work so far (collisions of EDMD,
+    particle-steps of the SBM) and the seconds spent in the engine's loop (compile and I/O
+    excluded).  Before the first compile it is called once as ``progress.compiling()`` when it
+    has that method.  The TAMSD accumulates during the run (``TaskResult.tamsd_traces``); the
+    uniform-grid positions are kept only at ``output.trajectories: uniform`` or with
+    ``keep_uniform``: streamed to ``uniform_sink(start, k0, block)`` (block: (count, n, N, 3),
+    samples k0..k0+n-1) when given, else returned whole.
     """
     from ..engine import CollapseError
 
     spec = specs_mod.parse_spec(spec_yaml)
     info = ensure_backend(spec, arch)
+    dtype = np.float64 if info.precision == "f64" else np.float32
     if spec.model == "sbm":
-        return _run_sbm_task(spec, start, count, info, progress, uniform_sink)
+        return _run_sbm_task(spec, start, count, info, dtype, progress, uniform_sink, keep_uniform)
     if hasattr(progress, "compiling"):
         progress.compiling()
     eng = engine_for(spec, count)
     eng.initialize(spec.initial.temperature, spec.initial.placement, spec.seed, replica_offset=start)
-    rec = _Recorder(spec, start, count, spec.system.n_particles, spec.system.mass, uniform_sink)
-    eng.advance(0.0)  # compiles the event loop outside the timed part (no events change)
+    rec = _Recorder(spec, start, count, spec.system.n_particles, spec.system.mass, dtype, uniform_sink,
+                    keep_uniform)
+    c0 = time.perf_counter()  # compile (or load from the offline cache) outside the timed part
+    eng.advance_samples(rec.grid[:0], next(rec.blocks())[2])  # no sample time: no event changes
+    rec.compile()
     eng.stats.wall_s = 0.0
     incomplete = None
     w0 = time.perf_counter()
-    try:
-        for k, s in enumerate(eng.sample(rec.grid)):
-            rec.record(k, s.position, s.velocity, s.n_collisions, s.n_events, s.virial)
-            if progress is not None:
-                progress(s.time, int(s.n_collisions.sum()), eng.stats.wall_s)
-    except CollapseError as exc:
-        incomplete = str(exc)
-    return rec.result(time.perf_counter() - w0, info, incomplete,
-                      {"event_loop_s": eng.stats.wall_s, "drift_removals": eng.stats.drift_removals})
+    for k0, k1, block in rec.blocks():
+        try:
+            eng.advance_samples(rec.grid[k0:k1], block)
+        except CollapseError as exc:  # the samples every replica reached are kept
+            incomplete = str(exc)
+            rec.take(k0, block, int(eng.next_sample.to_numpy().min()), virial=eng.track_virial)
+            break
+        rec.take(k0, block, virial=eng.track_virial)
+        if progress is not None:
+            progress(float(rec.grid[k1 - 1]), int(eng.st.n_coll.to_numpy().sum()), eng.stats.wall_s)
+    wall = time.perf_counter() - w0
+    return rec.result(wall, info, incomplete,
+                      {"event_loop_s": eng.stats.wall_s, "drift_removals": eng.stats.drift_removals,
+                       "compile_s": w0 - c0, "tamsd_s": rec.tamsd_s,
+                       "record_s": wall - eng.stats.wall_s - rec.tamsd_s})
 
 
 def tasks_for(spec, distributed: bool) -> list[tuple[int, int]]:
@@ -283,11 +368,11 @@ def n_particles(spec) -> int:
     return spec.sbm.n_particles if spec.model == "sbm" else spec.system.n_particles
 
 
-def _run_sbm_task(spec, start, count, info, progress, uniform_sink) -> TaskResult:
+def _run_sbm_task(spec, start, count, info, dtype, progress, uniform_sink, keep_uniform) -> TaskResult:
     """The SBM model on the same grids and in the same arrays as the EDMD runs.
 
     temperature holds <v^2>/3 (T/m: walkers have unit mass), n_events the steps taken,
-    n_collisions zero.
+    n_collisions zero.  Each block of samples is one launch (:meth:`SBM.run_samples`).
     """
     from .. import sbm as sbm_mod
 
@@ -297,21 +382,36 @@ def _run_sbm_task(spec, start, count, info, progress, uniform_sink) -> TaskResul
     law = sbm_mod.law_from_spec(sb)
     model = sbm_mod.SBM(count, sb.n_particles, sb.integrator)
     model.start(law, spec.seed, replica_offset=start)
-    rec = _Recorder(spec, start, count, sb.n_particles, 1.0, uniform_sink)
+    rec = _Recorder(spec, start, count, sb.n_particles, 1.0, dtype, uniform_sink, keep_uniform)
+    c0 = time.perf_counter()  # compile outside the timed part: a block of no sample, no step
+    model.run_samples(np.zeros((0, 6)), np.zeros(0, np.int32), next(rec.blocks())[2])
+    rec.compile()
     w0 = time.perf_counter()
     loop_s = 0.0
     t_prev = 0.0
-    zero = np.zeros(count, np.int64)
-    for k, t in enumerate(rec.grid):
-        edges = sbm_mod.step_schedule(t_prev, t, sb.dt, sb.dt_growth)
-        coef = sbm_mod.step_constants(law, edges[:-1], edges[1:], sb.integrator)
+    for k0, k1, block in rec.blocks():
+        coefs, ends = [], []
+        for t in rec.grid[k0:k1]:  # constants per output interval, as one launch per sample had them:
+            # the numeric transition's reductions depend on the batch's size, and the datasets keep their bits
+            e = sbm_mod.step_schedule(t_prev, t, sb.dt, sb.dt_growth)
+            coefs.append(sbm_mod.step_constants(law, e[:-1], e[1:], sb.integrator))
+            ends.append(len(e) - 1)
+            t_prev = t
+        coef = np.concatenate(coefs)
+        step0 = model.step
         l0 = time.perf_counter()
-        model.run(coef)
-        x, v = model.positions(), model.velocities()
+        model.run_samples(coef, np.cumsum(ends), block)
         loop_s += time.perf_counter() - l0
-        t_prev = t
-        rec.record(k, x, v, zero, zero + model.step)
+        n_steps = np.cumsum(ends) + step0
+        for k in range(k1 - k0):
+            row = block.lslot[k]
+            if row >= 0:
+                block.lcounts[:, row, 0] = 0
+                block.lcounts[:, row, 1] = n_steps[k]  # events = steps taken
+        rec.take(k0, block)
         if progress is not None:
-            progress(float(t), int(model.step) * count * sb.n_particles, loop_s)
-    return rec.result(time.perf_counter() - w0, info, None,
-                      {"event_loop_s": loop_s, "particle_steps": int(model.step) * count * sb.n_particles})
+            progress(float(rec.grid[k1 - 1]), int(model.step) * count * sb.n_particles, loop_s)
+    wall = time.perf_counter() - w0
+    return rec.result(wall, info, None,
+                      {"event_loop_s": loop_s, "particle_steps": int(model.step) * count * sb.n_particles,
+                       "compile_s": w0 - c0, "tamsd_s": rec.tamsd_s, "record_s": wall - loop_s - rec.tamsd_s})

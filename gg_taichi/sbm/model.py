@@ -96,6 +96,43 @@ def _start_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), seed
             x[r, i, d] = 0.0
 
 
+@ti.func
+def _step(xx, vv, coef: ti.template(), s, k, i, rr, seed_lo, seed_hi, zig: ti.template(), euler: ti.template(),
+          ziggurat: ti.template()):
+    """Walker i of replica rr: step number k (global: the RNG's key) with the constants coef[s]."""
+    ks = ti.cast(k & ti.i64(0x7FFFFFFF), ti.u32)
+    a, drift, sd_v = coef[s, 0], coef[s, 1], coef[s, 2]
+    zv = ti.Vector([0.0, 0.0, 0.0])
+    zx = ti.Vector([0.0, 0.0, 0.0])
+    if ti.static(ziggurat):  # one Philox-7 word per normal (sbm.normals)
+        w0, w1, w2, w3 = normals.philox4x32_7(ti.u32(i), ks, rr, ti.u32(STREAM_SBM), seed_lo, seed_hi)
+        if ti.static(euler):
+            z0, z1, z2 = normals.ziggurat3(w0, w1, w2, zig, seed_lo, seed_hi, ti.u32(i), ks, rr)
+            zv = ti.Vector([z0, z1, z2])
+        else:
+            w4, w5, _w6, _w7 = normals.philox4x32_7(ti.u32(i), ks | ti.u32(0x80000000), rr,
+                                                    ti.u32(STREAM_SBM), seed_lo, seed_hi)
+            z0, z1, z2, z3, z4, z5 = normals.ziggurat6(w0, w1, w2, w3, w4, w5, zig, seed_lo, seed_hi,
+                                                       ti.u32(i), ks, rr)
+            zv = ti.Vector([z0, z1, z2])
+            zx = ti.Vector([z3, z4, z5])
+    else:  # Box-Muller on Philox-10 (engine.rng.normal4), the draw before issue 17
+        z0, z1, z2, z3 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks, rr, ti.u32(STREAM_SBM))
+        zv = ti.Vector([z0, z1, z2])
+        if ti.static(not euler):
+            z4, z5, _z6, _z7 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks | ti.u32(0x80000000), rr,
+                                           ti.u32(STREAM_SBM))
+            zx = ti.Vector([z3, z4, z5])
+    if ti.static(euler):
+        xx += vv * drift
+        vv = vv * a + zv * sd_v
+    else:
+        c, sd_x = coef[s, 3], coef[s, 4]
+        xx += vv * drift + zv * c + zx * sd_x
+        vv = vv * a + zv * sd_v
+    return xx, vv
+
+
 @ti.kernel
 def _steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), coef: ti.types.ndarray(),
                   n: ti.i32, k0: ti.i64, seed_lo: ti.u32, seed_hi: ti.u32, offset: ti.i32,
@@ -105,37 +142,40 @@ def _steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), coef
         vv = ti.Vector([v[r, i, 0], v[r, i, 1], v[r, i, 2]])
         rr = ti.u32(r + offset)
         for s in range(n):
-            k = k0 + s
-            ks = ti.cast(k & ti.i64(0x7FFFFFFF), ti.u32)
-            a, drift, sd_v = coef[s, 0], coef[s, 1], coef[s, 2]
-            zv = ti.Vector([0.0, 0.0, 0.0])
-            zx = ti.Vector([0.0, 0.0, 0.0])
-            if ti.static(ziggurat):  # one Philox-7 word per normal (sbm.normals)
-                w0, w1, w2, w3 = normals.philox4x32_7(ti.u32(i), ks, rr, ti.u32(STREAM_SBM), seed_lo, seed_hi)
-                if ti.static(euler):
-                    z0, z1, z2 = normals.ziggurat3(w0, w1, w2, zig, seed_lo, seed_hi, ti.u32(i), ks, rr)
-                    zv = ti.Vector([z0, z1, z2])
-                else:
-                    w4, w5, _w6, _w7 = normals.philox4x32_7(ti.u32(i), ks | ti.u32(0x80000000), rr,
-                                                            ti.u32(STREAM_SBM), seed_lo, seed_hi)
-                    z0, z1, z2, z3, z4, z5 = normals.ziggurat6(w0, w1, w2, w3, w4, w5, zig, seed_lo, seed_hi,
-                                                               ti.u32(i), ks, rr)
-                    zv = ti.Vector([z0, z1, z2])
-                    zx = ti.Vector([z3, z4, z5])
-            else:  # Box-Muller on Philox-10 (engine.rng.normal4), the draw before issue 17
-                z0, z1, z2, z3 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks, rr, ti.u32(STREAM_SBM))
-                zv = ti.Vector([z0, z1, z2])
-                if ti.static(not euler):
-                    z4, z5, _z6, _z7 = rng.normal4(seed_lo, seed_hi, ti.u32(i), ks | ti.u32(0x80000000), rr,
-                                                   ti.u32(STREAM_SBM))
-                    zx = ti.Vector([z3, z4, z5])
-            if ti.static(euler):
-                xx += vv * drift
-                vv = vv * a + zv * sd_v
-            else:
-                c, sd_x = coef[s, 3], coef[s, 4]
-                xx += vv * drift + zv * c + zx * sd_x
-                vv = vv * a + zv * sd_v
+            xx, vv = _step(xx, vv, coef, s, k0 + s, i, rr, seed_lo, seed_hi, zig, euler, ziggurat)
+        for d in ti.static(range(3)):
+            x[r, i, d] = xx[d]
+            v[r, i, d] = vv[d]
+
+
+@ti.kernel
+def _sampled_steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), coef: ti.types.ndarray(),
+                          step_end: ti.types.ndarray(dtype=ti.i32, ndim=1), k0: ti.i64, seed_lo: ti.u32,
+                          seed_hi: ti.u32, offset: ti.i32, zig: ti.types.ndarray(ndim=2),
+                          upos: ti.types.ndarray(ndim=4), uslot: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                          lpos: ti.types.ndarray(ndim=4), lvel: ti.types.ndarray(ndim=4),
+                          lslot: ti.types.ndarray(dtype=ti.i32, ndim=1), euler: ti.template(),
+                          ziggurat: ti.template()):
+    """The steps of a block of samples: sample b after the steps up to step_end[b] (exclusive, cumulative),
+    written into upos[r, uslot[b]] and lpos/lvel[r, lslot[b]] where the slot is >= 0."""
+    for r, i in ti.ndrange(x.shape[0], x.shape[1]):
+        xx = ti.Vector([x[r, i, 0], x[r, i, 1], x[r, i, 2]])
+        vv = ti.Vector([v[r, i, 0], v[r, i, 1], v[r, i, 2]])
+        rr = ti.u32(r + offset)
+        s = 0
+        for b in range(step_end.shape[0]):
+            while s < step_end[b]:
+                xx, vv = _step(xx, vv, coef, s, k0 + s, i, rr, seed_lo, seed_hi, zig, euler, ziggurat)
+                s += 1
+            u = uslot[b]
+            if u >= 0:
+                for d in ti.static(range(3)):
+                    upos[r, u, i, d] = xx[d]
+            k = lslot[b]
+            if k >= 0:
+                for d in ti.static(range(3)):
+                    lpos[r, k, i, d] = xx[d]
+                    lvel[r, k, i, d] = vv[d]
         for d in ti.static(range(3)):
             x[r, i, d] = xx[d]
             v[r, i, d] = vv[d]
@@ -181,6 +221,30 @@ class SBM:
             _steps_kernel(self.x, self.v, part, len(part), self.step, *self.seed, self.offset, self.zig,
                           self.euler, self.ziggurat)
             self.step += len(part)
+
+    def run_samples(self, coef: np.ndarray, step_end, block) -> None:
+        """The steps of ``coef`` ((K, 6)), sampled after the first step_end[b] of them into ``block``
+        (an :class:`gg_taichi.engine.edmd.SampleBlock`: uslot, lslot, upos, lpos, lvel): one launch for
+        the block, the same bits as :meth:`run` and a copy per sample.  Backends that cap the loop
+        iterations of an invocation (lavapipe) take a launch per sample."""
+        step_end = np.ascontiguousarray(step_end, dtype=np.int32)
+        if self.info.loop_limit is not None:
+            done = 0
+            for b, end in enumerate(step_end):
+                self.run(coef[done:end])
+                done = int(end)
+                if block.uslot[b] >= 0:
+                    block.upos[:, block.uslot[b]] = self.x
+                if block.lslot[b] >= 0:
+                    block.lpos[:, block.lslot[b]] = self.x
+                    block.lvel[:, block.lslot[b]] = self.v
+            return
+        fp = np.float64 if self.info.precision == "f64" else np.float32
+        part = np.ascontiguousarray(coef if len(coef) else np.zeros((1, 6)), dtype=fp)
+        _sampled_steps_kernel(self.x, self.v, part, step_end, self.step, *self.seed, self.offset, self.zig,
+                              block.upos, block.uslot, block.lpos, block.lvel, block.lslot, self.euler,
+                              self.ziggurat)
+        self.step += int(step_end[-1]) if step_end.size else 0
 
     def positions(self) -> np.ndarray:
         """(R, M, 3) float64, a copy."""

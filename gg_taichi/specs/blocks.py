@@ -18,7 +18,7 @@ from ..theory import geometry as _geometry
 from ..theory import restitution as _restitution
 from ..theory.geometry import PHI_CLOSE_PACKING, LatticeGeometry
 from .errors import _fail, _g
-from .fields import _Block, _boolean, _check_times, _choice, _Eps, _number, _pow
+from .fields import _Block, _boolean, _check_times, _choice, _Eps, _number, _pow, _trajectory_level
 
 # ----------------------------------------------------------------------------
 # constants (documented in experiments/README.md)
@@ -444,8 +444,10 @@ class Sampling(_Block):
 
 class Output(_Block):
     trajectories: Annotated[
-        bool, _boolean("use true to keep positions/velocities in the dataset, false to drop them")
-    ] = Field(False, description="keep positions/velocities in the dataset")
+        Literal["none", "log", "uniform"], BeforeValidator(_trajectory_level)
+    ] = Field("none", description="none: T, MSD, TAMSD and counters only; log: also positions and velocities"
+              " on the log grid (the HCS monitor, velocity correlations); uniform: also the positions on the"
+              " uniform grid (large: R x n_uniform x N x 3 floats); true = uniform, false = none")
     invariants: Annotated[
         bool,
         _boolean(

@@ -150,6 +150,23 @@ def _boolean(hint: str) -> BeforeValidator:
     return BeforeValidator(check)
 
 
+#: output.trajectories: what a dataset keeps beyond T, MSD, TAMSD and the counters
+TRAJECTORY_LEVELS = ("none", "log", "uniform")
+
+
+def _trajectory_level(v: Any) -> str:
+    """none | log (positions and velocities on the log grid) | uniform (also the uniform-grid positions);
+    the booleans of earlier specs keep their meaning: true = uniform, false = none."""
+    if isinstance(v, (bool, np.bool_)):
+        return "uniform" if v else "none"
+    if isinstance(v, str) and v in TRAJECTORY_LEVELS:
+        return v
+    listed = " | ".join(TRAJECTORY_LEVELS)
+    close = difflib.get_close_matches(v.strip().lower(), TRAJECTORY_LEVELS, n=1, cutoff=0.5) if isinstance(v, str) else []
+    tail = f"did you mean '{close[0]}'?" if close else f"use one of {listed}"
+    raise _fail(f"{_show(v)} is not one of {listed} (true = uniform, false = none); {tail}")
+
+
 def _text(hint: str) -> BeforeValidator:
     def check(v: Any) -> str:
         if isinstance(v, str):

@@ -104,7 +104,7 @@ def measure_point(run: specs.Spec, study: "Spec", source: str) -> dict:
     kp = kinetic_parameters(s.n_particles, s.box_length, s.radius, s.mass, run.initial.temperature,
                             run.restitution.value)
     lags, length = exponent_lags(run, kp.tau0, study, source)
-    res = tasks.run_task(run.to_yaml(), 0, run.replicas)
+    res = tasks.run_task(run.to_yaml(), 0, run.replicas, keep_uniform=True)
     if res.incomplete:
         raise StudyError(f"{source}: point {run.name} stopped early ({res.incomplete}); shorten the scene")
     a0 = time.perf_counter()

@@ -83,7 +83,7 @@ def sbm_speed_error(spec, dts, out: Path, log=print) -> Path:
                 data["sbm"].pop("dt_growth", None)
             run = specs.parse_spec(data)
             w0 = time.perf_counter()
-            res = tasks.run_task(run.to_yaml(), 0, run.replicas)
+            res = tasks.run_task(run.to_yaml(), 0, run.replicas, keep_uniform=True)
             wall = time.perf_counter() - w0
             e = _errors(run, res, law)
             e.update(wall_s=wall, integration_s=res.extra["event_loop_s"],

@@ -75,7 +75,7 @@ def _source(study: "Spec", scene: Optional[specs.Spec], source: str):
 def _positions(scene: Optional[specs.Spec], path: Optional[Path], source: str):
     """(uniform positions (R, n, N, 3), scene spec or None, simulation wall time or nan)."""
     if path is None:
-        res = tasks.run_task(scene.to_yaml(), 0, scene.replicas)
+        res = tasks.run_task(scene.to_yaml(), 0, scene.replicas, keep_uniform=True)
         if res.incomplete:
             raise StudyError(f"{source}: the scene stopped early ({res.incomplete}); shorten it")
         return res.uniform_position, scene, res.wall_s

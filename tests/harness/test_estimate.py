@@ -11,18 +11,31 @@ from gg_taichi.harness.estimate import estimate
 
 
 def test_sizes_follow_the_schema():
-    on, off = estimate(small()), estimate(small(**{"output.trajectories": False}))
+    levels = {lv: estimate(small(**{"output.trajectories": lv})) for lv in ("none", "log", "uniform")}
     R, N, n_log, n_uni = 3, 120, 16, 61  # SMALL: 15 log samples + t = 0; uniform 0..30 by 0.5
     uniform = R * n_uni * N * 3 * 8  # 61 samples: one chunk in time
     log_trajectories = 2 * R * n_log * N * 3 * 8
-    assert off.scratch_bytes == uniform and on.scratch_bytes == 0
-    assert on.dataset_bytes - off.dataset_bytes == pytest.approx(uniform + log_trajectories, abs=8)  # the spec text
-    assert off.disk_bytes == off.dataset_bytes + off.scratch_bytes
-    assert math.isclose(on.samples, len(set(specs.log_times(small())) | set(specs.uniform_times(small()))))
+    # the spec's text differs by the level's name: a few bytes
+    assert levels["log"].dataset_bytes - levels["none"].dataset_bytes == pytest.approx(log_trajectories, abs=8)
+    assert levels["uniform"].dataset_bytes - levels["log"].dataset_bytes == pytest.approx(uniform, abs=8)
+    assert not hasattr(levels["none"], "scratch_bytes")  # the TAMSD accumulates in the run: no scratch file
+    assert math.isclose(levels["log"].samples, len(set(specs.log_times(small())) | set(specs.uniform_times(small()))))
     assert n_uni == len(specs.uniform_times(small()))
     # 301 uniform samples: chunks of 256 in time, and HDF5 allocates the second one whole
-    longer = estimate(small(**{"output.trajectories": False, "sampling.t_end": 150.0, "sampling.uniform_t_max": 150.0}))
-    assert longer.scratch_bytes == R * 512 * N * 3 * 8
+    longer = {lv: estimate(small(**{"output.trajectories": lv, "sampling.t_end": 150.0, "sampling.uniform_t_max": 150.0}))
+              for lv in ("log", "uniform")}
+    assert longer["uniform"].dataset_bytes - longer["log"].dataset_bytes == pytest.approx(R * 512 * N * 3 * 8, abs=8)
+
+
+def test_estimated_sizes_are_the_written_files(tmp_path):
+    """The estimate against the file a run writes, at each level (coordinates and header within 30 kB)."""
+    for lv in ("none", "log", "uniform"):
+        spec = small(**{"output.trajectories": lv})
+        out = tmp_path / f"{lv}.nc"
+        harness.run_spec(spec, out, progress=False, log=lambda m: None)
+        assert abs(out.stat().st_size - estimate(spec).dataset_bytes) < 30e3, lv
+        assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f"{x}.nc" for x in ("none", "log", "uniform")
+                                                                        if (tmp_path / f"{x}.nc").exists())
 
 
 def test_work_is_kinetic_theory_and_the_step_schedule():

@@ -101,6 +101,51 @@ def test_without_trajectories_keeps_only_summaries(tmp_path):
     assert not list(tmp_path.glob(".*"))  # no scratch or temporary file left
 
 
+@pytest.mark.parametrize("level", ["none", "log", "uniform"])
+def test_trajectory_levels_store_what_they_name_and_the_same_summaries(dataset, tmp_path, level):
+    """none: T, MSD, counts, TAMSD; log: + positions and velocities on the log grid; uniform: + the uniform
+    grid's positions. One file, no scratch beside it, and the same bits of everything they share."""
+    out = tmp_path / f"{level}.nc"
+    harness.run_spec(small(**{"output.trajectories": level}), out, progress=False, log=lambda m: None)
+    assert [p.name for p in tmp_path.iterdir()] == [out.name]
+    ds, full = xr.open_dataset(out), xr.open_dataset(dataset)  # the module's dataset: true = uniform
+    assert ("position" in ds) == ("velocity" in ds) == (level != "none")
+    assert ("uniform_position" in ds) == (level == "uniform")
+    for name in ("temperature", "msd", "n_collisions", "tamsd", "tamsd_sem", "tamsd_eb", "tamsd_replica",
+                 *(("position", "velocity") if level != "none" else ())):
+        assert ds[name].values.tobytes() == full[name].values.tobytes(), name
+
+
+def test_the_runs_tamsd_is_the_full_history_trapezoid(dataset):
+    """Every lag of the small scene is below the streaming window: the TAMSD accumulated during the run equals
+    analysis.tamsd of the stored uniform positions (the oracle) to round-off, with its SE and EB."""
+    from gg_taichi.analysis import tamsd
+
+    ds = xr.open_dataset(dataset)
+    ref = tamsd(ds.uniform_position.values, 0.5)
+    np.testing.assert_array_equal(ds.lag.values, ref.lags)
+    np.testing.assert_array_equal(ds.length.values, ref.lengths)
+    np.testing.assert_allclose(ds.tamsd.values, ref.mean, rtol=1e-10)
+    np.testing.assert_allclose(ds.tamsd_sem.values, ref.sem, rtol=1e-8)
+    np.testing.assert_allclose(ds.tamsd_eb.values, ref.eb, rtol=1e-8)
+    np.testing.assert_allclose(ds.tamsd_replica.values, ref.per_replica, rtol=1e-10)
+
+
+def test_coarse_lags_stay_within_0p3_se_of_the_full_history(tmp_path):
+    """300 spheres to 10 tau0, 3001 uniform samples: lags beyond the window (128) use every 2^l-th origin;
+    the TAMSD stays within 0.3 SE of the full-history trapezoid at every (length, lag) -- issue 15's bound,
+    measured on the paper scene in docs/performance.md."""
+    from gg_taichi.analysis import lag_levels, tamsd
+    from scenes import haff_small, run
+
+    ds = xr.open_dataset(run(haff_small(trajectories=True, replicas=3), tmp_path / "h.nc"))
+    ref = tamsd(ds.uniform_position.values, 10.0)
+    assert lag_levels(ref.lag_steps).max() >= 4  # origins every 16 samples and coarser
+    ok = np.isfinite(ref.mean)
+    z = np.abs(ds.tamsd.values - ref.mean)[ok] / ref.sem[ok]
+    assert z.max() < 0.3, z.max()
+
+
 def test_sweep_writes_each_run_and_a_combined_dataset(tmp_path):
     base = small(**{"output.trajectories": False}).to_dict()
     base["sampling"].pop("uniform_dt", None)
@@ -165,16 +210,16 @@ def test_physical_stop_keeps_an_incomplete_dataset(tmp_path, monkeypatch):
     """A collapse mid-run: RunStopped (exit 3), the samples so far kept, marked incomplete."""
     from gg_taichi.engine import EDMD, CollapseError
 
-    real = EDMD.advance
-    calls = {"n": 0}
+    real = EDMD.advance_samples
 
-    def failing(self, t_stop, chunk_events=None):
-        calls["n"] += 1
-        if t_stop > 10.0:
+    def failing(self, times, block, chunk_events=None):
+        """The block's samples up to t = 10 taken (next_sample says how far), then the stop."""
+        ok = times[times <= 10.0]
+        real(self, ok, block, chunk_events)
+        if ok.size < times.size:
             raise CollapseError("simulated time stalled at t = 10 (inelastic collapse); regularise")
-        return real(self, t_stop, chunk_events)
 
-    monkeypatch.setattr(EDMD, "advance", failing)
+    monkeypatch.setattr(EDMD, "advance_samples", failing)
     out = tmp_path / "stop.nc"
     with pytest.raises(harness.RunStopped, match="incomplete"):
         harness.run_spec(small(), out, progress=False, log=lambda m: None)
@@ -192,6 +237,5 @@ def test_the_estimate_sizes_the_dataset_and_its_collisions(dataset):
 
     est = estimate(small())
     assert abs(est.dataset_bytes - dataset.stat().st_size) < 64 << 10
-    assert est.scratch_bytes == 0  # trajectories on: the uniform positions are in the dataset
     collisions = xr.open_dataset(dataset).n_collisions.values[:, -1].sum()
     assert est.work == pytest.approx(collisions, rel=0.15)

@@ -131,7 +131,7 @@ backend: {arch: cpu}
 """)
     from gg_taichi.analysis import tamsd
 
-    res = tasks.run_task(spec.to_yaml(), 0, 2)
+    res = tasks.run_task(spec.to_yaml(), 0, 2, keep_uniform=True)
     tm = tamsd(res.uniform_position, 1.0, lags=[1, 10, 50, 200], lengths=[400])
     th = sbm_tamsd(tm.lags, 400.0, 25.0, 2.0, 2.0)
     pulls = (tm.mean[0] - th) / np.sqrt(tm.sem[0] ** 2 + (0.002 * th) ** 2)

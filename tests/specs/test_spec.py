@@ -29,7 +29,7 @@ def test_example_yaml_loads_with_the_right_values():
     assert spec.restitution.law == "constant" and spec.restitution.value == 0.8
     assert spec.sampling.t_end == 1.0e5 and isinstance(spec.sampling.t_end, float)  # YAML 1.2 float
     assert spec.sampling.uniform_t_max == 1.0e4
-    assert spec.output.trajectories is True
+    assert spec.output.trajectories == "uniform"  # the boolean of earlier specs: true = uniform
     assert spec.replicas == 4 and spec.seed == 2015
     assert spec.backend.arch == "auto" and spec.backend.precision == "f64"
     assert spec.engine is None and spec.sweep is None and spec.sbm is None
@@ -56,7 +56,7 @@ def test_defaults_are_filled_in():
     assert spec.sampling.log_samples is None and spec.sampling.t_min is None
     assert len(log_times(spec)) == DEFAULT_LOG_SAMPLES + 1
     assert uniform_times(spec) is None
-    assert spec.output.trajectories is False
+    assert spec.output.trajectories == "none"
     assert spec.replicas == 1
     assert spec.backend.arch == "auto" and spec.backend.precision == "f64"
     assert spec.engine is None
@@ -64,7 +64,7 @@ def test_defaults_are_filled_in():
 
 def test_null_blocks_mean_defaults():
     spec = parse_spec(edit(edit(edit(EDMD, "output", None), "backend", None), "initial", None))
-    assert spec.output.trajectories is False
+    assert spec.output.trajectories == "none"
     assert spec.backend.arch == "auto"
     assert spec.initial.placement == "random"
 
@@ -72,7 +72,7 @@ def test_null_blocks_mean_defaults():
 def test_output_invariants():
     assert parse_spec(EDMD).output.invariants is False
     spec = parse_spec(edit(EDMD, "output.invariants", True))
-    assert spec.output.invariants is True and spec.output.trajectories is True
+    assert spec.output.invariants is True and spec.output.trajectories == "uniform"
     assert parse_spec(spec.to_yaml()) == spec
     assert spec_hash(spec) != spec_hash(parse_spec(EDMD))
     assert parse_spec(edit(SBM, "output", {"invariants": False})).output.invariants is False

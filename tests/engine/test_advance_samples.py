@@ -1,0 +1,97 @@
+"""Sampling inside the event loop (EDMD.advance_samples): the bits of a launch per sample (EDMD.sample)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gg_taichi import backend
+from gg_taichi.engine import EDMD, Box, restitution_law
+from gg_taichi.engine.edmd import SampleBlock
+
+
+def _engine(n, L, eps, replicas, seed, **kw):
+    e = EDMD(Box(n, L), restitution_law("constant", value=eps), replicas=replicas, **kw)
+    e.initialize(1.0, "random", seed)
+    return e
+
+
+def _blocked(eng, grid, uniform, log, size):
+    """(positions at the uniform times, (pos, vel, counts, virial) at the log times), blocks of ``size``."""
+    dtype = np.float64 if eng.info.precision == "f64" else np.float32
+    ups, logs = [], []
+    for k0 in range(0, grid.size, size):
+        sl = slice(k0, k0 + size)
+        u, lg = uniform[sl], log[sl]
+        us = np.where(u, np.cumsum(u) - 1, -1)
+        ls = np.where(lg, np.cumsum(lg) - 1, -1)
+        blk = SampleBlock.allocate(eng.R, eng._N, us, ls, dtype)
+        eng.advance_samples(grid[sl], blk)
+        ups += [blk.upos[:, s] for s in us[us >= 0]]
+        logs += [(blk.lpos[:, s], blk.lvel[:, s], blk.lcounts[:, s], blk.lvirial[:, s]) for s in ls[ls >= 0]]
+    return ups, logs
+
+
+def _compare(make, grid, uniform, log, size):
+    ref = list(make().sample(grid))
+    eng = make()
+    ups, logs = _blocked(eng, grid, uniform, log, size)
+    f = ups[0].dtype if ups else logs[0][0].dtype
+    ru = [s for s, u in zip(ref, uniform) if u]
+    rl = [s for s, lg in zip(ref, log) if lg]
+    assert len(ru) == len(ups) and len(rl) == len(logs)
+    for s, u in zip(ru, ups):
+        assert np.array_equal(u, s.position.astype(f))
+    for s, (p, v, c, w) in zip(rl, logs):
+        assert np.array_equal(p, s.position.astype(f)) and np.array_equal(v, s.velocity.astype(f))
+        assert np.array_equal(c[:, 0], s.n_collisions) and np.array_equal(c[:, 1], s.n_crossings)
+        assert np.array_equal(c[:, 2], s.n_stale)
+        if s.virial is not None:
+            assert np.array_equal(w, s.virial.astype(f))
+    return ref, eng
+
+
+def test_blocks_give_the_bits_of_a_launch_per_sample():
+    """f64 here; f32 and Vulkan in tests/test_backends.py (a process per backend)."""
+    precision = "f64"
+    backend.init("cpu", precision)
+    t_log = np.concatenate([[0.0], np.geomspace(0.01, 300.0, 40)])
+    t_uni = np.arange(0.0, 40.0, 0.25)
+    grid = np.union1d(t_log, t_uni)
+    ref, eng = _compare(lambda: _engine(300, 24.0, 0.8, 3, 7, track_virial=True), grid, np.isin(grid, t_uni),
+                        np.isin(grid, t_log), size=37)
+    assert ref[-1].n_collisions.min() > 3000  # a cooled gas, many events between samples
+    assert eng.stats.calls >= math.ceil(grid.size / 37)
+
+
+def test_deep_cooling_removes_the_same_drifts():
+    """The drift check runs inside the kernel at every sample: same removals, same bits."""
+    backend.init("cpu", "f64")
+    times = np.concatenate([[0.0], np.geomspace(1.0, 1e18, 60)])
+    ref, eng = _compare(lambda: _engine(200, 20.0, 0.5, 2, 3), times, np.zeros(times.size, bool),
+                        np.ones(times.size, bool), size=16)
+    assert (ref[-1].velocity ** 2).mean() < 1e-30
+    sampler = _engine(200, 20.0, 0.5, 2, 3)
+    list(sampler.sample(times))
+    assert eng.stats.drift_removals == sampler.stats.drift_removals > 0
+
+
+def test_small_event_chunks_resume_mid_block():
+    """A launch that runs out of its event chunk ends mid-block; the next goes on where it stopped."""
+    backend.init("cpu", "f64")
+    grid = np.linspace(0.0, 50.0, 26)
+    a = _engine(100, 16.0, 0.9, 2, 1)
+    blk = SampleBlock.allocate(2, 100, -np.ones(26), np.arange(26), np.float64)
+    a.advance_samples(grid, blk, chunk_events=50)
+    assert a.stats.calls > 20
+    ref = list(_engine(100, 16.0, 0.9, 2, 1).sample(grid))
+    assert all(np.array_equal(blk.lvel[:, k], s.velocity) for k, s in enumerate(ref))
+
+
+def test_times_before_now_are_refused():
+    backend.init("cpu", "f64")
+    e = _engine(50, 12.0, 0.9, 1, 2)
+    e.advance(5.0)
+    blk = SampleBlock.allocate(1, 50, [-1], [0], np.float64)
+    with pytest.raises(ValueError, match="before the current time"):
+        e.advance_samples(np.array([1.0]), blk)
