@@ -85,17 +85,19 @@ def block_sampling(fp) -> dict:
     ref = list(make().sample(grid))
     eng = make()
     same = True
+    rows = SampleBlock.uniform_rows(REPLICAS, 7, SAME_STATE_N, fp)
     for k0 in range(0, grid.size, 7):
         sl = slice(k0, k0 + 7)
         us = np.where(uni[sl], np.cumsum(uni[sl]) - 1, -1)
         ls = np.arange(grid[sl].size)
-        blk = SampleBlock.allocate(REPLICAS, SAME_STATE_N, us, ls, fp)
+        blk = SampleBlock.allocate(REPLICAS, SAME_STATE_N, us, ls, fp, upos=rows)
         eng.advance_samples(grid[sl], blk)
+        u_rows = blk.upos.to_numpy()
         for k, s in enumerate(ref[sl]):
             same &= bool(np.array_equal(blk.lpos[:, k], s.position.astype(fp))
                          and np.array_equal(blk.lvel[:, k], s.velocity.astype(fp))
                          and np.array_equal(blk.lcounts[:, k, 0], s.n_collisions)
-                         and (us[k] < 0 or np.array_equal(blk.upos[:, us[k]], s.position.astype(fp))))
+                         and (us[k] < 0 or np.array_equal(u_rows[:, us[k]], s.position.astype(fp))))
     return dict(same_bits=same, collisions=int(ref[-1].n_collisions.sum()))
 
 

@@ -249,6 +249,7 @@ def _measure_sampling(repeats: int, cell_factor: float) -> dict:
     from ..engine.edmd import SampleBlock
 
     grid = np.arange(1.0, samples + 1.0)
+    rows = None
     per_sample, loop_share, per_sample_block = [], [], []
     for rep in range(repeats):
         eng.initialize(1.0, "random", seed=1 + rep)
@@ -269,8 +270,9 @@ def _measure_sampling(repeats: int, cell_factor: float) -> dict:
         eng.advance(float(grid[-1]))
         bare = time.perf_counter() - w0
         eng.initialize(1.0, "random", seed=1 + rep)
+        rows = rows if rep else SampleBlock.uniform_rows(replicas, 256, n, np.float64)  # one device field, reused
         blocks = [SampleBlock.allocate(replicas, n, np.arange(min(256, samples - k0)), -np.ones(min(256, samples - k0)),
-                                       np.float64) for k0 in range(0, samples, 256)]
+                                       np.float64, upos=rows) for k0 in range(0, samples, 256)]
         eng.advance_samples(grid[:0], blocks[0])  # compiles
         w0 = time.perf_counter()
         for k0, blk in zip(range(0, samples, 256), blocks):

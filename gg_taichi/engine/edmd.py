@@ -122,31 +122,44 @@ class Sample:
 
 @dataclass
 class SampleBlock:
-    """The host arrays one :meth:`EDMD.advance_samples` launch writes, for B sample times.
+    """The arrays one :meth:`EDMD.advance_samples` launch writes, for B sample times.
 
     uslot, lslot: (B,) int32, each time's row in ``upos`` and in the log arrays, or -1;
-    upos: (R, Bu, N, 3) unwrapped positions [length]; lpos, lvel: (R, Bl, N, 3);
-    lcounts: (R, Bl, 3) int64 (collisions, crossings, stale events); lvirial: (R, Bl).
-    Arrays in the engine's working precision (an f32 run holds no f64).
+    upos: a Taichi vector field (R, Bu, N) of unwrapped positions [length], on the device (the
+    streaming TAMSD reads it there; ``upos.to_numpy()`` gives (R, Bu, N, 3)), reused block after
+    block (:meth:`uniform_rows`); lpos, lvel: (R, Bl, N, 3) host arrays; lcounts: (R, Bl, 3) int64
+    (collisions, crossings, stale events); lvirial: (R, Bl). All in the working precision (an f32
+    run holds no f64).
     """
 
     uslot: np.ndarray
     lslot: np.ndarray
-    upos: np.ndarray
+    upos: object
     lpos: np.ndarray
     lvel: np.ndarray
     lcounts: np.ndarray
     lvirial: np.ndarray
 
+    @staticmethod
+    def uniform_rows(replicas: int, rows: int, n_particles: int, dtype):
+        """The device field (R, rows, N) of 3-vectors that blocks of up to ``rows`` uniform samples fill."""
+        fp = ti.f64 if np.dtype(dtype) == np.float64 else ti.f32
+        return ti.Vector.field(3, fp, (int(replicas), max(int(rows), 1), int(n_particles)))
+
     @classmethod
-    def allocate(cls, replicas: int, n_particles: int, uslot, lslot, dtype) -> "SampleBlock":
-        """Buffers sized for the rows the slots name (one row at least: no empty kernel argument)."""
+    def allocate(cls, replicas: int, n_particles: int, uslot, lslot, dtype, upos=None) -> "SampleBlock":
+        """Host buffers sized for the log rows the slots name (one row at least: no empty kernel argument);
+        ``upos``: the device field of :meth:`uniform_rows` (allocated here when None)."""
         uslot = np.ascontiguousarray(uslot, dtype=np.int32)
         lslot = np.ascontiguousarray(lslot, dtype=np.int32)
         nu, nl = max(int(uslot.max(initial=-1)) + 1, 1), max(int(lslot.max(initial=-1)) + 1, 1)
         R, N = int(replicas), int(n_particles)
-        return cls(uslot, lslot, np.zeros((R, nu, N, 3), dtype), np.zeros((R, nl, N, 3), dtype),
-                   np.zeros((R, nl, N, 3), dtype), np.zeros((R, nl, 3), np.int64), np.zeros((R, nl), dtype))
+        if upos is None:
+            upos = cls.uniform_rows(R, nu, N, dtype)
+        elif upos.shape[1] < nu:
+            raise ValueError(f"the uniform rows hold {upos.shape[1]} samples; this block has {nu}")
+        return cls(uslot, lslot, upos, np.zeros((R, nl, N, 3), dtype), np.zeros((R, nl, N, 3), dtype),
+                   np.zeros((R, nl, 3), np.int64), np.zeros((R, nl), dtype))
 
 
 @dataclass
@@ -299,7 +312,7 @@ class EDMD:
     @ti.kernel
     def _advance_samples(self, times: ti.types.ndarray(ndim=1), n_times: ti.i32, fresh: ti.i32,
                          max_events: ti.i64, tolerance: float,
-                         upos: ti.types.ndarray(ndim=4), uslot: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                         upos: ti.template(), uslot: ti.types.ndarray(dtype=ti.i32, ndim=1),
                          lpos: ti.types.ndarray(ndim=4), lvel: ti.types.ndarray(ndim=4),
                          lcounts: ti.types.ndarray(dtype=ti.i64, ndim=3), lvirial: ti.types.ndarray(ndim=2),
                          lslot: ti.types.ndarray(dtype=ti.i32, ndim=1)) -> ti.i32:
@@ -382,9 +395,9 @@ class EDMD:
                       lvel: ti.template(), lcounts: ti.template(), lvirial: ti.template(), lslot: ti.template()):
         """Replica r's sample b at t (every event <= t done) into the block's rows."""
         u = uslot[b]
-        if u >= 0:
+        if u >= 0:  # into a field on the device: the TAMSD kernel reads it there (3x the speed of an array)
             for i in range(self._N):
-                sampling.write_position(self.st, upos, r, u, i, t)
+                upos[r, u, i] = sampling.unwrapped_position(self.st, r, i, t)
         k = lslot[b]
         if k >= 0:
             for i in range(self._N):
@@ -655,16 +668,21 @@ class EDMD:
         """:meth:`advance_samples` by :meth:`sample`, a launch per sample: for backends that cap the
         loop iterations of an invocation (lavapipe), which a block's sample writes would exceed."""
         before = self.stats.drift_removals
+        staged = None
         for b, s in enumerate(self.sample(np.asarray(times, dtype=float))):
             u, k = int(block.uslot[b]), int(block.lslot[b])
             if u >= 0:
-                block.upos[:, u] = s.position
+                if staged is None:
+                    staged = block.upos.to_numpy()
+                staged[:, u] = s.position
             if k >= 0:
                 block.lpos[:, k] = s.position
                 block.lvel[:, k] = s.velocity
                 block.lcounts[:, k] = np.stack([s.n_collisions, s.n_crossings, s.n_stale], axis=-1)
                 if s.virial is not None:
                     block.lvirial[:, k] = s.virial
+        if staged is not None:
+            block.upos.from_numpy(staged)
         return self.stats.drift_removals - before
 
     def _drive(self, launch, t_stop: float, chunk_events: int | None = None) -> None:

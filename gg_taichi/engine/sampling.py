@@ -97,9 +97,15 @@ def write_particle(st: ti.template(), pos: ti.template(), vel: ti.template(), r,
 
 
 @ti.func
+def unwrapped_position(st: ti.template(), r, i, t):
+    """The unwrapped position of particle i of replica r at t (the images crossed added back)."""
+    return position_at(st, r, i, t) + ti.cast(st.img[r, i], st.fp) * ti.static(st.box_length)
+
+
+@ti.func
 def write_position(st: ti.template(), out: ti.template(), r, k, i, t):
-    """out[r, k, i] = the unwrapped position of particle i at t (sample k of a block)."""
-    x = position_at(st, r, i, t) + ti.cast(st.img[r, i], st.fp) * ti.static(st.box_length)
+    """out[r, k, i, :] = the unwrapped position of particle i at t (sample k of a block, an array)."""
+    x = unwrapped_position(st, r, i, t)
     for d in ti.static(range(3)):
         out[r, k, i, d] = x[d]
 

@@ -84,49 +84,70 @@ class TamsdStream:
         self.length_k.from_numpy(self.length_steps.astype(np.int32))
         self.n_done = 0  # uniform samples fed so far
 
-    def add(self, block) -> None:
-        """The next uniform samples: ``block`` (R, B, N, 3) unwrapped positions, samples
-        n_done .. n_done + B - 1."""
-        nb = int(block.shape[1])
+    def add(self, block, n: int | None = None) -> None:
+        """The next uniform samples n_done .. n_done + n - 1: the first ``n`` rows (all by default) of
+        ``block``, unwrapped positions as a Taichi vector field (R, rows, N) on the device (read there)
+        or an array (R, B, N, 3)."""
+        nb = int(block.shape[1]) if n is None else int(n)
         if self.n_done + nb > self.n_uniform:
             raise ValueError(f"{self.n_done + nb} uniform samples fed, the grid has {self.n_uniform}")
-        if nb:
-            self._accumulate(np.ascontiguousarray(block, dtype=self.dtype), nb, self.n_done)
+        if nb and isinstance(block, np.ndarray):
+            self._accumulate_array(np.ascontiguousarray(block[:, :nb], dtype=self.dtype), nb, self.n_done)
+        elif nb:
+            self._accumulate_field(block, nb, self.n_done)
         self.n_done += nb
 
-    def compile(self) -> None:
-        """Compile the kernel (or load it from the offline cache) with a launch that takes no sample."""
-        self._accumulate(np.zeros((self.R, 1, self.N, 3), self.dtype), 0, self.n_done)
+    def compile(self, block=None) -> None:
+        """Compile the kernel for ``block`` (a field, or arrays when None) or load it from the offline cache,
+        with a launch that takes no sample."""
+        if block is None:
+            self._accumulate_array(np.zeros((self.R, 1, self.N, 3), self.dtype), 0, self.n_done)
+        else:
+            self._accumulate_field(block, 0, self.n_done)
 
     @ti.kernel
-    def _accumulate(self, xs: ti.types.ndarray(ndim=4), nb: ti.i32, j0: ti.i32):
-        """Samples j0 .. j0+nb-1 of xs (R, B, N, 3): into the rings, the lag sums and, at lengths, the traces."""
-        W = ti.static(self.window)
+    def _accumulate_array(self, xs: ti.types.ndarray(ndim=4), nb: ti.i32, j0: ti.i32):
+        """Samples j0 .. j0+nb-1 of the array xs (R, B, N, 3)."""
         for r, i in ti.ndrange(self.R, self.N):
             if j0 == 0 and nb > 0:
                 self.x0[r, i] = ti.Vector([xs[r, 0, i, 0], xs[r, 0, i, 1], xs[r, 0, i, 2]])
             origin = self.x0[r, i]
             for b in range(nb):
-                j = j0 + b
-                xr = ti.Vector([xs[r, b, i, 0], xs[r, b, i, 1], xs[r, b, i, 2]]) - origin
-                for l in range(ti.static(self.n_levels)):  # level l keeps the multiples of 2^l
-                    if j & ((1 << l) - 1) != 0:
-                        break  # no multiple of any coarser spacing either
-                    self.ring[r, i, l * W + ((j >> l) & (W - 1))] = xr
-                for q in range(ti.static(self.n_exact)):  # level 0: every origin
-                    k = j - self.lag_m[q]
-                    if k >= 0:
-                        dx = xr - self.ring[r, i, (k & (W - 1))]
-                        self._add(r, i, q, k, dx.dot(dx))
-                for q in range(ti.static(self.n_exact), ti.static(self.n_lag)):  # every 2^l-th origin
-                    k = j - self.lag_m[q]
-                    l = self.lag_l[q]
-                    if k >= 0 and k & ((1 << l) - 1) == 0:
-                        dx = xr - self.ring[r, i, l * W + ((k >> l) & (W - 1))]
-                        self._add(r, i, q, k, dx.dot(dx))
-                L = self.length_of[j]
-                if L >= 0:
-                    self._write_traces(r, i, L)
+                self._take(r, i, j0 + b, ti.Vector([xs[r, b, i, 0], xs[r, b, i, 1], xs[r, b, i, 2]]) - origin)
+
+    @ti.kernel
+    def _accumulate_field(self, xs: ti.template(), nb: ti.i32, j0: ti.i32):
+        """Samples j0 .. j0+nb-1 of the vector field xs (R, rows, N)."""
+        for r, i in ti.ndrange(self.R, self.N):
+            if j0 == 0 and nb > 0:
+                self.x0[r, i] = xs[r, 0, i]
+            origin = self.x0[r, i]
+            for b in range(nb):
+                self._take(r, i, j0 + b, xs[r, b, i] - origin)
+
+    @ti.func
+    def _take(self, r, i, j, xr):
+        """Uniform sample j of particle i (xr = x[j] - x[0]): into the rings, the lag sums and, at a
+        length, the traces."""
+        W = ti.static(self.window)
+        for l in range(ti.static(self.n_levels)):  # level l keeps the multiples of 2^l
+            if j & ((1 << l) - 1) != 0:
+                break  # no multiple of any coarser spacing either
+            self.ring[r, i, l * W + ((j >> l) & (W - 1))] = xr
+        for q in range(ti.static(self.n_exact)):  # level 0: every origin
+            k = j - self.lag_m[q]
+            if k >= 0:
+                dx = xr - self.ring[r, i, (k & (W - 1))]
+                self._add(r, i, q, k, dx.dot(dx))
+        for q in range(ti.static(self.n_exact), ti.static(self.n_lag)):  # every 2^l-th origin
+            k = j - self.lag_m[q]
+            l = self.lag_l[q]
+            if k >= 0 and k & ((1 << l) - 1) == 0:
+                dx = xr - self.ring[r, i, l * W + ((k >> l) & (W - 1))]
+                self._add(r, i, q, k, dx.dot(dx))
+        L = self.length_of[j]
+        if L >= 0:
+            self._write_traces(r, i, L)
 
     @ti.func
     def _add(self, r, i, q, k, dd):

@@ -202,6 +202,7 @@ class _Recorder:
             self.stream = TamsdStream(count, n, self.t_uni.size, lags, lengths, lag_levels(lags, WINDOW), WINDOW,
                                       dtype=dtype)
         self.tamsd_s = 0.0  # seconds in the TAMSD kernel
+        self.urows = None  # SampleBlock.uniform_rows, allocated by the first block
         self.x0 = None
         self.n_done = 0  # log samples taken
         self.n_grid_done = 0  # grid samples taken
@@ -214,9 +215,13 @@ class _Recorder:
             self._last = None  # (t, T, virial) at the previous log sample
 
     def blocks(self):
-        """(k0, k1, SampleBlock) over the grid: at most UNIFORM_BLOCK uniform and LOG_BLOCK log samples each."""
+        """(k0, k1, SampleBlock) over the grid: at most UNIFORM_BLOCK uniform and LOG_BLOCK log samples each,
+        the uniform ones in device rows shared by every block."""
         from ..engine.edmd import SampleBlock
 
+        if self.urows is None:  # the device rows every block's uniform samples go to, allocated once
+            rows = min(UNIFORM_BLOCK, self.t_uni.size) if self.t_uni is not None else 1
+            self.urows = SampleBlock.uniform_rows(self.count, rows, self.n, self.dtype)
         k0, n = 0, self.grid.size
         cu = np.concatenate([[0], np.cumsum(self.in_uni)])
         cl = np.concatenate([[0], np.cumsum(self.in_log)])
@@ -227,13 +232,13 @@ class _Recorder:
             sl = slice(k0, k1)
             uslot = np.where(self.in_uni[sl], self.idx_uni[sl] - cu[k0], -1)
             lslot = np.where(self.in_log[sl], self.idx_log[sl] - cl[k0], -1)
-            yield k0, k1, SampleBlock.allocate(self.count, self.n, uslot, lslot, self.dtype)
+            yield k0, k1, SampleBlock.allocate(self.count, self.n, uslot, lslot, self.dtype, upos=self.urows)
             k0 = k1
 
-    def compile(self) -> None:
-        """Compile the TAMSD kernel (or load it from the offline cache) before the timed part."""
+    def compile(self, block) -> None:
+        """Compile the TAMSD kernel for the blocks' rows (or load it from the offline cache) before the timed part."""
         if self.stream is not None:
-            self.stream.compile()
+            self.stream.compile(block.upos)
 
     def take(self, k0: int, block, n_taken: int | None = None, virial: bool = False) -> None:
         """Record grid samples k0 .. k0 + n_taken - 1 from a filled ``block`` (all of it by default)."""
@@ -243,7 +248,7 @@ class _Recorder:
         if self.x0 is None:  # the MSD's origin: the grid's first sample
             k = 0
             self.x0 = (block.lpos[:, block.lslot[k]] if block.lslot[k] >= 0
-                       else block.upos[:, block.uslot[k]]).astype(np.float64)
+                       else block.upos.to_numpy()[:, block.uslot[k]]).astype(np.float64)
         for k in range(n_taken):
             row = block.lslot[k]
             if row >= 0:
@@ -254,10 +259,10 @@ class _Recorder:
         if nu:
             ku = int(self.idx_uni[k0 + int(np.argmax(rows >= 0))])
             t0 = time.perf_counter()
-            self.stream.add(block.upos[:, :nu])
+            self.stream.add(block.upos, nu)
             self.tamsd_s += time.perf_counter() - t0
             if self.keep_uniform:
-                x = block.upos[:, :nu].astype(np.float64)
+                x = block.upos.to_numpy()[:, :nu].astype(np.float64)
                 if self.sink is not None:
                     self.sink(self.start, ku, x)
                 else:
@@ -334,8 +339,9 @@ def run_task(spec_yaml: str, start: int, count: int, arch: str | None = None,
     rec = _Recorder(spec, start, count, spec.system.n_particles, spec.system.mass, dtype, uniform_sink,
                     keep_uniform)
     c0 = time.perf_counter()  # compile (or load from the offline cache) outside the timed part
-    eng.advance_samples(rec.grid[:0], next(rec.blocks())[2])  # no sample time: no event changes
-    rec.compile()
+    first = next(rec.blocks())[2]
+    eng.advance_samples(rec.grid[:0], first)  # no sample time: no event changes
+    rec.compile(first)
     eng.stats.wall_s = 0.0
     incomplete = None
     w0 = time.perf_counter()
@@ -384,8 +390,9 @@ def _run_sbm_task(spec, start, count, info, dtype, progress, uniform_sink, keep_
     model.start(law, spec.seed, replica_offset=start)
     rec = _Recorder(spec, start, count, sb.n_particles, 1.0, dtype, uniform_sink, keep_uniform)
     c0 = time.perf_counter()  # compile outside the timed part: a block of no sample, no step
-    model.run_samples(np.zeros((0, 6)), np.zeros(0, np.int32), next(rec.blocks())[2])
-    rec.compile()
+    first = next(rec.blocks())[2]
+    model.run_samples(np.zeros((0, 6)), np.zeros(0, np.int32), first)
+    rec.compile(first)
     w0 = time.perf_counter()
     loop_s = 0.0
     t_prev = 0.0

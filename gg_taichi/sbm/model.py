@@ -152,7 +152,7 @@ def _steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), coef
 def _sampled_steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), coef: ti.types.ndarray(),
                           step_end: ti.types.ndarray(dtype=ti.i32, ndim=1), k0: ti.i64, seed_lo: ti.u32,
                           seed_hi: ti.u32, offset: ti.i32, zig: ti.types.ndarray(ndim=2),
-                          upos: ti.types.ndarray(ndim=4), uslot: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                          upos: ti.template(), uslot: ti.types.ndarray(dtype=ti.i32, ndim=1),
                           lpos: ti.types.ndarray(ndim=4), lvel: ti.types.ndarray(ndim=4),
                           lslot: ti.types.ndarray(dtype=ti.i32, ndim=1), euler: ti.template(),
                           ziggurat: ti.template()):
@@ -169,8 +169,7 @@ def _sampled_steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=
                 s += 1
             u = uslot[b]
             if u >= 0:
-                for d in ti.static(range(3)):
-                    upos[r, u, i, d] = xx[d]
+                upos[r, u, i] = xx
             k = lslot[b]
             if k >= 0:
                 for d in ti.static(range(3)):
@@ -224,20 +223,23 @@ class SBM:
 
     def run_samples(self, coef: np.ndarray, step_end, block) -> None:
         """The steps of ``coef`` ((K, 6)), sampled after the first step_end[b] of them into ``block``
-        (an :class:`gg_taichi.engine.edmd.SampleBlock`: uslot, lslot, upos, lpos, lvel): one launch for
+        (an :class:`gg_taichi.engine.edmd.SampleBlock`: uslot, lslot, upos (a device field), lpos, lvel): one launch for
         the block, the same bits as :meth:`run` and a copy per sample.  Backends that cap the loop
         iterations of an invocation (lavapipe) take a launch per sample."""
         step_end = np.ascontiguousarray(step_end, dtype=np.int32)
         if self.info.loop_limit is not None:
-            done = 0
+            done, staged = 0, None
             for b, end in enumerate(step_end):
                 self.run(coef[done:end])
                 done = int(end)
                 if block.uslot[b] >= 0:
-                    block.upos[:, block.uslot[b]] = self.x
+                    staged = block.upos.to_numpy() if staged is None else staged
+                    staged[:, block.uslot[b]] = self.x
                 if block.lslot[b] >= 0:
                     block.lpos[:, block.lslot[b]] = self.x
                     block.lvel[:, block.lslot[b]] = self.v
+            if staged is not None:
+                block.upos.from_numpy(staged)
             return
         fp = np.float64 if self.info.precision == "f64" else np.float32
         part = np.ascontiguousarray(coef if len(coef) else np.zeros((1, 6)), dtype=fp)

@@ -19,15 +19,17 @@ def _engine(n, L, eps, replicas, seed, **kw):
 def _blocked(eng, grid, uniform, log, size):
     """(positions at the uniform times, (pos, vel, counts, virial) at the log times), blocks of ``size``."""
     dtype = np.float64 if eng.info.precision == "f64" else np.float32
+    rows = SampleBlock.uniform_rows(eng.R, size, eng._N, dtype)  # one device field for every block
     ups, logs = [], []
     for k0 in range(0, grid.size, size):
         sl = slice(k0, k0 + size)
         u, lg = uniform[sl], log[sl]
         us = np.where(u, np.cumsum(u) - 1, -1)
         ls = np.where(lg, np.cumsum(lg) - 1, -1)
-        blk = SampleBlock.allocate(eng.R, eng._N, us, ls, dtype)
+        blk = SampleBlock.allocate(eng.R, eng._N, us, ls, dtype, upos=rows)
         eng.advance_samples(grid[sl], blk)
-        ups += [blk.upos[:, s] for s in us[us >= 0]]
+        u_rows = blk.upos.to_numpy()
+        ups += [u_rows[:, s] for s in us[us >= 0]]
         logs += [(blk.lpos[:, s], blk.lvel[:, s], blk.lcounts[:, s], blk.lvirial[:, s]) for s in ls[ls >= 0]]
     return ups, logs
 
