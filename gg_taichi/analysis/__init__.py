@@ -59,7 +59,9 @@ from .tamsd import (
     amplitude_scatter,
     eb_parameter,
     ergodicity_breaking,
+    lag_levels,
     log_spaced_steps,
+    stream_window,
     tamsd,
     tamsd_from_traces,
 )
@@ -70,7 +72,7 @@ __all__ = [
     "split_particles", "temperature", "velocity_correlation",
     # tamsd
     "TamsdResult", "aging", "amplitude_scatter", "eb_parameter", "ergodicity_breaking",
-    "log_spaced_steps", "tamsd", "tamsd_from_traces",
+    "lag_levels", "log_spaced_steps", "stream_window", "tamsd", "tamsd_from_traces",
     # fitting (generic)
     "FitResult", "fit_curve", "fit_log_law", "fit_power_law", "weighted_linear_fit",
     # laws (the paper's fits)

@@ -52,6 +52,7 @@ __all__ = [
     "tamsd",
     "tamsd_from_traces",
     "lag_levels",
+    "stream_window",
     "WINDOW",
     "ergodicity_breaking",
     "eb_parameter",
@@ -149,9 +150,28 @@ class _Moments:
         return np.sqrt(np.maximum(var, 0.0))
 
 
-#: positions each level of a streaming TAMSD keeps (:mod:`gg_taichi.engine.tamsd_stream`): lags below it
-#: are exact, longer ones average over >= WINDOW / 2 origins per lag
+#: positions each level of a streaming TAMSD keeps at least (:mod:`gg_taichi.engine.tamsd_stream`): lags below
+#: it are exact, longer ones average over >= WINDOW / 2 origins per lag (on the paper scene within 0.18 SE of
+#: the full-history trapezoid, docs/performance.md; 32 positions gave 2.1 SE)
 WINDOW = 128
+#: the streaming history's memory that a larger window may fill: more lags exact where the scene is small
+WINDOW_BUDGET = 128e6
+
+
+def stream_window(n_traces: int, lag_steps, itemsize: int = 8, budget: float | None = None) -> int:
+    """The window of a streaming TAMSD of ``n_traces`` = R x N trajectories: the largest power of 2 whose
+    multiple-tau history (levels x window x 3 floats a trajectory) fits ``budget`` bytes, at least
+    :data:`WINDOW`, and no larger than needed to make every lag exact; ``budget`` None: :data:`WINDOW_BUDGET`."""
+    budget = WINDOW_BUDGET if budget is None else budget
+    m = int(np.max(lag_steps))
+    window = WINDOW
+    while window <= m:  # lags >= window are not exact yet: try the next power of 2
+        bigger = 2 * window
+        levels = int(lag_levels(lag_steps, bigger).max()) + 1
+        if n_traces * levels * bigger * 3 * itemsize > budget:
+            break
+        window = bigger
+    return window
 
 
 def lag_levels(lag_steps, window: int = WINDOW) -> np.ndarray:

@@ -28,10 +28,13 @@ from .tasks import LOG_BLOCK, UNIFORM_BLOCK, n_particles
 EDMD_COLLISIONS_PER_S = 4.9e5
 #: the SBM's exact kernel, 2 threads (docs/performance.md, 10^6 walkers)
 SBM_PARTICLE_STEPS_PER_S = 3.0e7
-#: the host's cost per sample and particle (510-523 us per sample of 4 x 1000 particles, ``make bench``)
-HOST_S_PER_PARTICLE_SAMPLE = 1.3e-7
-#: compiling the kernels: ~16 s cold, ~7 s from Taichi's offline cache on this card (issue 19)
-COMPILE_S = (7.0, 16.0)
+#: the cost per sample and particle of sampling inside the event loop (``make bench``'s sampling case: ~20-26 us per
+#: sample of 4 x 1000 particles on one thread, 2-core AMD EPYC, 2026-12; a launch per sample cost 510 us)
+HOST_S_PER_PARTICLE_SAMPLE = 6e-9
+#: the streaming TAMSD per uniform sample and particle (engine/tamsd_stream.py, 32 lags, 2 threads: 45-55 ns)
+TAMSD_S_PER_PARTICLE_SAMPLE = 5e-8
+#: start-up with the compile: ~4-5 s from Taichi's offline cache, ~16 s cold on this card (issue 19)
+COMPILE_S = (4.0, 16.0)
 #: the engine's state per particle (engine/state.py: records, heap, cells), f64 and f32
 ENGINE_BYTES_PER_PARTICLE = {"f64": 160, "f32": 100}
 #: the process itself: Python, NumPy, Taichi's runtime (a tiny run's peak RSS: 161 MB); SciPy and the analysis
@@ -53,7 +56,7 @@ class RunEstimate:
     unit: str
     samples: int  #: output times (log and uniform grids merged)
     engine_s: float  #: work at the reference rate
-    sampling_s: float  #: host cost of the samples
+    sampling_s: float  #: the samples' cost beyond the event loop, the streaming TAMSD's included
 
     def lines(self) -> list[str]:
         rate = EDMD_COLLISIONS_PER_S if self.unit == "collisions" else SBM_PARTICLE_STEPS_PER_S
@@ -160,18 +163,19 @@ def estimate(spec) -> RunEstimate:
         state = ENGINE_BYTES_PER_PARTICLE[spec.backend.precision] * R * n
     tamsd_memory = 0.0
     if n_uni > 1:  # the streaming TAMSD's state and its traces, on the device and copied to the host
-        from ..analysis.tamsd import WINDOW, lag_levels
+        from ..analysis.tamsd import lag_levels, stream_window
 
         lags, lengths = _tamsd_steps(n_uni)
-        levels = int(lag_levels(lags).max()) + 1
-        per_particle = item * (3 + 3 * levels * WINDOW + 3 * lags.size) + (item + 8) * lags.size * lengths.size
+        window = stream_window(R * n, lags, item)
+        levels = int(lag_levels(lags, window).max()) + 1
+        per_particle = item * (3 + 3 * levels * window + 3 * lags.size) + (item + 8) * lags.size * lengths.size
         tamsd_memory = ANALYSIS_BYTES + R * n * per_particle
         if spec.output.trajectories == "uniform":
             tamsd_memory += R * n * 3 * 8 * min(UNIFORM_BLOCK, n_uni)  # the block copied out in float64
     memory = PROCESS_BYTES + state + log_arrays + block + tamsd_memory
     return RunEstimate(dataset_bytes=data, memory_bytes=int(memory),
                        work=work, unit=unit, samples=int(grid.size), engine_s=work / rate,
-                       sampling_s=grid.size * R * n * HOST_S_PER_PARTICLE_SAMPLE)
+                       sampling_s=R * n * (grid.size * HOST_S_PER_PARTICLE_SAMPLE + n_uni * TAMSD_S_PER_PARTICLE_SAMPLE))
 
 
 def check_disk(spec, out: Path) -> None:

@@ -196,10 +196,12 @@ class _Recorder:
                      if self.keep_uniform and uniform_sink is None else None)
         self.stream = None
         if self.t_uni is not None:
-            from ..analysis.tamsd import WINDOW, lag_levels
+            from ..analysis.tamsd import lag_levels, stream_window
 
             lags, lengths = tamsd_steps(self.t_uni.size)
-            self.stream = TamsdStream(count, n, self.t_uni.size, lags, lengths, lag_levels(lags, WINDOW), WINDOW,
+            # from the whole ensemble, not this task's replicas: any split into tasks gives the same bits
+            window = stream_window(spec.replicas * n, lags, np.dtype(dtype).itemsize)
+            self.stream = TamsdStream(count, n, self.t_uni.size, lags, lengths, lag_levels(lags, window), window,
                                       dtype=dtype)
         self.tamsd_s = 0.0  # seconds in the TAMSD kernel
         self.urows = None  # SampleBlock.uniform_rows, allocated by the first block

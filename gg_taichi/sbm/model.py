@@ -152,7 +152,7 @@ def _steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), coef
 def _sampled_steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=3), coef: ti.types.ndarray(),
                           step_end: ti.types.ndarray(dtype=ti.i32, ndim=1), k0: ti.i64, seed_lo: ti.u32,
                           seed_hi: ti.u32, offset: ti.i32, zig: ti.types.ndarray(ndim=2),
-                          upos: ti.template(), uslot: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                          upos: ti.types.ndarray(ndim=4), uslot: ti.types.ndarray(dtype=ti.i32, ndim=1),
                           lpos: ti.types.ndarray(ndim=4), lvel: ti.types.ndarray(ndim=4),
                           lslot: ti.types.ndarray(dtype=ti.i32, ndim=1), euler: ti.template(),
                           ziggurat: ti.template()):
@@ -169,7 +169,8 @@ def _sampled_steps_kernel(x: ti.types.ndarray(ndim=3), v: ti.types.ndarray(ndim=
                 s += 1
             u = uslot[b]
             if u >= 0:
-                upos[r, u, i] = xx
+                for d in ti.static(range(3)):
+                    upos[r, u, i, d] = xx[d]
             k = lslot[b]
             if k >= 0:
                 for d in ti.static(range(3)):
@@ -202,6 +203,7 @@ class SBM:
         self.x = np.zeros((self.R, self.M, 3), dtype)
         self.v = np.zeros((self.R, self.M, 3), dtype)
         self.step = 0  # steps done (the RNG's step counter)
+        self._staged = None  # run_samples' host rows of uniform positions
 
     def start(self, law: SbmLaw, seed: int, replica_offset: int = 0) -> None:
         self.seed = rng.split_seed(seed)
@@ -243,9 +245,15 @@ class SBM:
             return
         fp = np.float64 if self.info.precision == "f64" else np.float32
         part = np.ascontiguousarray(coef if len(coef) else np.zeros((1, 6)), dtype=fp)
+        # the uniform rows through a host array, then to the device field: a field argument changes how
+        # LLVM contracts the position update (round-off: the datasets would lose their bits)
+        staged = np.zeros(block.upos.shape + (3,), fp) if self._staged is None else self._staged
+        self._staged = staged
         _sampled_steps_kernel(self.x, self.v, part, step_end, self.step, *self.seed, self.offset, self.zig,
-                              block.upos, block.uslot, block.lpos, block.lvel, block.lslot, self.euler,
+                              staged, block.uslot, block.lpos, block.lvel, block.lslot, self.euler,
                               self.ziggurat)
+        if np.any(block.uslot >= 0):
+            block.upos.from_numpy(staged)
         self.step += int(step_end[-1]) if step_end.size else 0
 
     def positions(self) -> np.ndarray:

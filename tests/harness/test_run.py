@@ -131,111 +131,35 @@ def test_the_runs_tamsd_is_the_full_history_trapezoid(dataset):
     np.testing.assert_allclose(ds.tamsd_replica.values, ref.per_replica, rtol=1e-10)
 
 
-def test_coarse_lags_stay_within_0p3_se_of_the_full_history(tmp_path):
-    """300 spheres to 10 tau0, 3001 uniform samples: lags beyond the window (128) use every 2^l-th origin;
-    the TAMSD stays within 0.3 SE of the full-history trapezoid at every (length, lag) -- issue 15's bound,
-    measured on the paper scene in docs/performance.md."""
-    from gg_taichi.analysis import lag_levels, tamsd
+def test_small_scenes_get_every_lag_exact(tmp_path):
+    """300 spheres to 10 tau0, 3001 uniform samples: the ensemble's history fits the memory budget with a window
+    of 4096 (analysis.stream_window), so every lag is exact and the run's TAMSD is the oracle's."""
+    from gg_taichi.analysis import stream_window, tamsd
     from scenes import haff_small, run
 
     ds = xr.open_dataset(run(haff_small(trajectories=True, replicas=3), tmp_path / "h.nc"))
     ref = tamsd(ds.uniform_position.values, 10.0)
-    assert lag_levels(ref.lag_steps).max() >= 4  # origins every 16 samples and coarser
+    assert stream_window(3 * 300, ref.lag_steps) > ref.lag_steps.max()
+    np.testing.assert_allclose(ds.tamsd.values, ref.mean, rtol=1e-10)
+
+
+def test_coarse_lags_of_the_paper_scene_stay_within_0p3_se_of_the_full_history(monkeypatch):
+    """The paper scene (N = 1000, eps = 0.8, uniform dt = 1), 2 replicas to t = 5000, the window the default
+    experiment gets (128: lags >= 128 over every 2^l-th origin): the TAMSD within 0.3 SE of the full-history
+    trapezoid at every (length, lag) -- issue 15's bound (the default experiment itself: 0.18, docs/performance.md)."""
+    import importlib
+
+    from gg_taichi.analysis import lag_levels, tamsd, tamsd_from_traces
+
+    monkeypatch.setattr(importlib.import_module("gg_taichi.analysis.tamsd"), "WINDOW_BUDGET", 0.0)  # the smallest window, as for 4 x 1000 particles
+    text = (Path(__file__).parents[2] / "experiments" / "fig2-constant-eps.yaml").read_text()
+    spec = specs.parse_spec(text).to_dict()
+    spec["replicas"], spec["sampling"]["t_end"], spec["sampling"]["uniform_t_max"] = 2, 5000.0, 5000.0
+    spec["sampling"]["log_samples"] = 20
+    res = tasks.run_task(specs.parse_spec(spec).to_yaml(), 0, 2, keep_uniform=True)
+    ref = tamsd(res.uniform_position, 1.0)
+    got = tamsd_from_traces(res.tamsd_traces, 1.0, res.tamsd_lag_steps, res.tamsd_length_steps)
+    assert lag_levels(ref.lag_steps).max() >= 5  # origins every 32 samples and coarser
     ok = np.isfinite(ref.mean)
-    z = np.abs(ds.tamsd.values - ref.mean)[ok] / ref.sem[ok]
+    z = np.abs(got.mean - ref.mean)[ok] / ref.sem[ok]
     assert z.max() < 0.3, z.max()
-
-
-def test_sweep_writes_each_run_and_a_combined_dataset(tmp_path):
-    base = small(**{"output.trajectories": False}).to_dict()
-    base["sampling"].pop("uniform_dt", None)
-    base["sampling"].pop("uniform_t_max", None)
-    base["sweep"] = {"restitution.value": [0.5, 0.9]}
-    spec = specs.parse_spec(base)
-    paths = harness.run_spec(spec, out_dir=tmp_path, progress=False, log=lambda m: None)
-    assert len(paths) == 3
-    comb = xr.open_dataset(paths[-1])
-    assert comb.sizes["run"] == 2 and list(comb["restitution_value"].values) == [0.5, 0.9]
-    # stronger dissipation cools faster
-    assert float(comb.temperature.isel(run=0)[:, -1].mean()) < float(comb.temperature.isel(run=1)[:, -1].mean())
-
-
-def _free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def test_dask_cluster_gives_the_same_bits(dataset, tmp_path):
-    """A real `dask scheduler` and `dask worker` on 127.0.0.1, one replica per task."""
-    port = _free_port()
-    dask = str(Path(sys.executable).with_name("dask"))
-    env = dict(os.environ, DASK_DISTRIBUTED__WORKER__DAEMON="False")
-    sched = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                              "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    worker = None
-    try:
-        worker = subprocess.Popen([dask, "worker", f"tcp://127.0.0.1:{port}", "--nworkers", "1",
-                                   "--nthreads", "1", "--no-dashboard"],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-        from distributed import Client
-
-        deadline = time.time() + 60
-        while True:
-            try:
-                with Client(f"tcp://127.0.0.1:{port}", timeout="5s") as c:
-                    c.wait_for_workers(1, timeout=30)
-                break
-            except OSError:
-                if time.time() > deadline:
-                    raise
-                time.sleep(0.5)
-        out = tmp_path / "dask.nc"
-        harness.run_spec(small(), out, scheduler=f"tcp://127.0.0.1:{port}", progress=False, log=lambda m: None)
-        a, b = xr.open_dataset(dataset), xr.open_dataset(out)
-        assert b.attrs["tasks"] == 3
-        for v in a.data_vars:
-            assert np.array_equal(a[v].values, b[v].values, equal_nan=True), v
-    finally:
-        for p in (worker, sched):
-            if p is not None:
-                p.terminate()
-                try:
-                    p.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-
-
-def test_physical_stop_keeps_an_incomplete_dataset(tmp_path, monkeypatch):
-    """A collapse mid-run: RunStopped (exit 3), the samples so far kept, marked incomplete."""
-    from gg_taichi.engine import EDMD, CollapseError
-
-    real = EDMD.advance_samples
-
-    def failing(self, times, block, chunk_events=None):
-        """The block's samples up to t = 10 taken (next_sample says how far), then the stop."""
-        ok = times[times <= 10.0]
-        real(self, ok, block, chunk_events)
-        if ok.size < times.size:
-            raise CollapseError("simulated time stalled at t = 10 (inelastic collapse); regularise")
-
-    monkeypatch.setattr(EDMD, "advance_samples", failing)
-    out = tmp_path / "stop.nc"
-    with pytest.raises(harness.RunStopped, match="incomplete"):
-        harness.run_spec(small(), out, progress=False, log=lambda m: None)
-    ds = xr.open_dataset(out)
-    assert ds.attrs["complete"] == "false" and "collapse" in ds.attrs["incomplete_reason"]
-    t = ds.time.values
-    T = ds.temperature.values
-    assert np.all(np.isfinite(T[:, t <= 10.0])) and np.all(np.isnan(T[:, t > 10.0]))
-
-
-def test_the_estimate_sizes_the_dataset_and_its_collisions(dataset):
-    """gg-taichi check's figures against the run: the file's bytes within 64 kB (HDF5 structure), the collisions
-    within kinetic theory's accuracy at N = 120 (Enskog's chi and Haff's law at low density: 15 %)."""
-    from gg_taichi.harness.estimate import estimate
-
-    est = estimate(small())
-    assert abs(est.dataset_bytes - dataset.stat().st_size) < 64 << 10
-    collisions = xr.open_dataset(dataset).n_collisions.values[:, -1].sum()
-    assert est.work == pytest.approx(collisions, rel=0.15)

@@ -171,3 +171,34 @@ def test_sbm_dataset_through_the_harness_and_report(tmp_path):
     bad["msd"] = bad.msd * 1.05
     bad.to_netcdf(tmp_path / "bad.nc")
     assert {c.name: c.verdict for c in report.run_checks(report.load(tmp_path / "bad.nc"))}["sbm-msd"] == "fail"
+
+
+@pytest.mark.parametrize("integrator,alpha", [("exact", 0.0), ("exact", 1 / 6), ("midpoint", 1 / 6), ("euler", 0.0)])
+def test_a_block_of_samples_in_one_launch_gives_the_bits_of_a_launch_per_interval(integrator, alpha):
+    """SBM.run_samples (the harness's path: steps of many output intervals in one launch, each sample written
+    where it falls) against SBM.run per interval and a copy of the state."""
+    from gg_taichi.engine.edmd import SampleBlock
+
+    law = SbmLaw(D0=2.0, tau0=25.0, tau_v0=2.0, alpha=alpha)
+    grid = np.concatenate([[0.0], np.geomspace(0.1, 300.0, 30)])
+    dt = None if integrator == "exact" else 0.2
+    coefs, ends, t_prev = [], [], 0.0
+    for t in grid:
+        e = step_schedule(t_prev, t, dt, 1.02)
+        coefs.append(step_constants(law, e[:-1], e[1:], integrator))
+        ends.append(len(e) - 1)
+        t_prev = t
+    a, b = SBM(2, 300, integrator), SBM(2, 300, integrator)
+    a.start(law, 4)
+    b.start(law, 4)
+    uniform = np.arange(grid.size) % 3 == 0
+    us = np.where(uniform, np.cumsum(uniform) - 1, -1)
+    block = SampleBlock.allocate(2, 300, us, np.arange(grid.size), np.float64)
+    b.run_samples(np.concatenate(coefs), np.cumsum(ends), block)
+    rows = block.upos.to_numpy()
+    for k, c in enumerate(coefs):
+        a.run(c)
+        assert np.array_equal(block.lpos[:, k], a.x) and np.array_equal(block.lvel[:, k], a.v), k
+        if us[k] >= 0:
+            assert np.array_equal(rows[:, us[k]], a.x), k
+    assert a.step == b.step == sum(ends)
