@@ -19,6 +19,7 @@ dataset (a run never overwrites other files), and its folder must be writable.
 """
 
 import argparse
+import os
 import signal
 import sys
 
@@ -77,6 +78,10 @@ def _parser():
 
 
 def _report(args) -> int:
+    # one BLAS thread (unless the user chose): the checks' many small fits gain nothing from a second, and its
+    # spinning between calls takes the core the forked figure workers draw on (a report ~1.5 s slower on 2
+    # cores). Read when NumPy loads, which the report's import does first.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from . import report
     from .files import OutputError
 

@@ -30,10 +30,11 @@ from .figures import (
     fig_stability,
     fig_temperature,
     fig_velocity,
+    with_findings,
 )
 from .homogeneity import check_hcs, homogeneity
 from .io import is_study
-from .plotting import render
+from .plotting import Drawing, start
 from .speed import study_checks, study_figures
 from .stability import stability_checks
 
@@ -78,19 +79,25 @@ def run_checks(ds) -> list[Check]:
 def figures(ds, hom=None, checks=None) -> list[tuple[str, str]]:
     """(caption, base64 PNG) pairs of one dataset; ``checks`` (the dataset's, if computed) let the captions
     say what was measured instead of what should be seen."""
-    return render(figure_plan(ds, hom, checks), ds)
+    return with_findings(start_figures(ds, hom).result(), checks)
 
 
-def figure_plan(ds, hom=None, checks=None) -> list:
-    """The figures of one dataset as calls still to make (each returns (caption, base64 PNG))."""
-    checks = {c.name: c for c in checks} if checks else {}
+def start_figures(ds, hom=None) -> Drawing:
+    """Start drawing the figures of one dataset (in forked workers where that is safe), so that the checks
+    run meanwhile; ``with_findings(drawing.result(), checks)`` gives the captioned figures."""
+    return start(figure_plan(ds, hom), ds)
+
+
+def figure_plan(ds, hom=None) -> list:
+    """The figures of one dataset as calls still to make (each returns (caption, base64 PNG) or a
+    :func:`.figures.cite` triple); none needs the checks."""
     if is_study(ds):
         return [lambda: study_figures(ds)]  # one call, several figures
     spec = scene(ds)
     if spec.model == "sbm":
-        return [call(fig_sbm, ds, spec, checks)]
+        return [call(fig_sbm, ds, spec)]
     kp, vp = kinetic(spec), visco(spec)
-    out = [call(fig_temperature, ds, spec, kp, vp, checks)]
+    out = [call(fig_temperature, ds, spec, kp, vp)]
     has_tamsd = "tamsd" in ds
     if kp is not None:
         out.append(call(fig2_top, ds, spec, kp))
@@ -103,7 +110,7 @@ def figure_plan(ds, hom=None, checks=None) -> list:
     else:
         out.append(call(fig_msd_elastic, ds, spec))
     if "velocity" in ds:
-        out.append(call(fig_velocity, ds, spec, kp, vp, checks))
+        out.append(call(fig_velocity, ds, spec, kp, vp))
     if has_tamsd and "tamsd_eb" in ds:
         out.append(call(fig_eb, ds))
     if hom is not None and hom.measured:

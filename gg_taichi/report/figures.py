@@ -1,7 +1,8 @@
 """Figures of one dataset (or of an EDMD/SBM pair), each with its theory and a caption.
 
-Every figure returns ``(caption, base64 PNG)``; the caption says what the reader
-should see. Error bars are one standard error over replicas (the analysis
+Every figure returns ``(caption, base64 PNG)``, or, through :func:`cite`, also the names of the checks
+whose measured values end its caption (:func:`with_findings`): the caption says what the reader should see
+and, from the check, what was measured. Error bars are one standard error over replicas (the analysis
 module's convention); axes carry the symbols and the simulation units of the
 spec (lengths in box units, energy with k_B = 1, time = length sqrt(mass/energy)).
 
@@ -37,7 +38,7 @@ from .plotting import errorbar, new_figure, png, pyplot
 from .summary import reading
 
 
-# ------------------------------------------------------------------ temperature
+# ------------------------------------------------------------------ captions from the checks
 def _check_sentence(checks, name) -> str:
     """What the check behind a figure found, in its own numbers (empty if the check did not run)."""
     c = (checks or {}).get(name)
@@ -45,6 +46,22 @@ def _check_sentence(checks, name) -> str:
         return ""
 
     return f" The {name} check: {reading(c)}"
+
+
+def cite(caption: str, b64: str, *names: str) -> tuple:
+    """A figure whose caption ends with what the checks ``names`` measured: :func:`with_findings` adds it once
+    the checks have run (the figure is drawn while they run, so it cannot wait for them)."""
+    return caption, b64, names
+
+
+def with_findings(figs, checks=None) -> list[tuple[str, str]]:
+    """(caption, base64 PNG) pairs of figures (pairs, or :func:`cite` triples), each cited check's reading
+    appended to its caption; ``checks`` a list of :class:`.Check` (None: the checks did not run)."""
+    by_name = {c.name: c for c in checks} if checks else {}
+    return [(f[0] + "".join(_check_sentence(by_name, n) for n in (f[2] if len(f) > 2 else ())), f[1]) for f in figs]
+
+
+# ------------------------------------------------------------------ temperature
 
 
 def _residual_text(t, rel, err, law_name) -> str:
@@ -61,7 +78,7 @@ def _residual_text(t, rel, err, law_name) -> str:
             f"{int((~covered).sum())} of {int(ok.sum())} samples.")
 
 
-def fig_temperature(ds, spec, kp, vp, checks=None):
+def fig_temperature(ds, spec, kp, vp):
     plt = pyplot()
     k = finite_times(ds) + 1
     t = ds.time.values[1:k]
@@ -100,9 +117,9 @@ def fig_temperature(ds, spec, kp, vp, checks=None):
                                                     "the next order, which the visco-cooling check allows for.",
                    }.get(what, "")
     check = "haff-law" if kp is not None else ("visco-cooling" if vp is not None else "energy-conserved")
-    return (f"Granular temperature against {what} (red line), relative residuals below; the dotted line is the "
-            f"other cooling law, for contrast.{_residual_text(t, rel, rel_err, what)}{expectation}"
-            f"{_check_sentence(checks, check)}", png(fig))
+    return cite(f"Granular temperature against {what} (red line), relative residuals below; the dotted line is "
+                f"the other cooling law, for contrast.{_residual_text(t, rel, rel_err, what)}{expectation}",
+                png(fig), check)
 
 
 # ------------------------------------------------------------------ Fig. 2 / Fig. 3 top
@@ -288,7 +305,7 @@ def fig_s1(ds, spec, kp, vp):
 
 
 # ------------------------------------------------------------------ velocity correlations
-def fig_velocity(ds, spec, kp, vp, checks=None):
+def fig_velocity(ds, spec, kp, vp):
     k = finite_times(ds) + 1
     t = ds.time.values[:k]
     est = velocity_correlation(ds.velocity.values[:, :k], 0, normalize=True)
@@ -312,11 +329,10 @@ def fig_velocity(ds, spec, kp, vp, checks=None):
            xlabel=r"time $t$ [time]", ylabel=r"$\langle v(0)\cdot v(t)\rangle/\langle v^2(0)\rangle$ [1]")
     ax.legend(fontsize=7)
     if kp is not None:
-        tail = (" The candidate curves differ by kinetic theory's uncertainty of tau_v(0)."
-                + _check_sentence(checks, "tau-v-candidate"))
-    else:
-        tail = " No check tests this figure; it shows the decay for comparison."
-    return f"Velocity autocorrelation from t1 = 0 against {law}.{tail}", png(fig)
+        return cite(f"Velocity autocorrelation from t1 = 0 against {law}. The candidate curves differ by kinetic "
+                    "theory's uncertainty of tau_v(0).", png(fig), "tau-v-candidate")
+    return (f"Velocity autocorrelation from t1 = 0 against {law}. No check tests this figure; it shows the decay "
+            "for comparison.", png(fig))
 
 
 # ------------------------------------------------------------------ EB
@@ -391,7 +407,7 @@ def fig_stability(ds, spec):
 
 
 # ------------------------------------------------------------------ SBM datasets
-def fig_sbm(ds, spec, checks=None):
+def fig_sbm(ds, spec):
     law = law_from_spec(spec.sbm)
     t = ds.time.values[1:]
     fig, ((a, b), (ra, rb)) = new_figure(2, 2, figsize=(11, 6), sharex="col",
@@ -420,11 +436,10 @@ def fig_sbm(ds, spec, checks=None):
             ax.axhline(0, color="r")
             ax.set(xscale="log", xlabel=r"time $t$ [time]", ylabel="data/theory - 1 [1]")
         rel_r, rel_re = rm / r_th - 1, re_ / r_th
-    found = "".join(_check_sentence(checks, n) for n in ("sbm-msd", "sbm-velocity-variance", "sbm-tamsd"))
-    return (f"SBM (Eq. 8, alpha = {law.alpha:.3g}, D0 = {law.D0:.3g}, tau0 = {law.tau0:.3g}, tau_v0 = "
+    return cite(f"SBM (Eq. 8, alpha = {law.alpha:.3g}, D0 = {law.D0:.3g}, tau0 = {law.tau0:.3g}, tau_v0 = "
             f"{law.tau_v0:.3g}): velocity variance, MSD and time-averaged MSD against the exact theory (lines "
-            "drawn above the points), relative residuals below." + _residual_text(t, rel_r, rel_re, "the exact MSD")
-            + found, png(fig))
+            "drawn above the points), relative residuals below." + _residual_text(t, rel_r, rel_re, "the exact MSD"),
+                png(fig), "sbm-msd", "sbm-velocity-variance", "sbm-tamsd")
 
 
 # ------------------------------------------------------------------ EDMD against SBM

@@ -12,14 +12,15 @@ performance page (benchmark JSON).
 import html
 import json
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 
 from ..files import GENERATOR, check_outputs
 from .common import scene
 from .compare import check_sbm_vs_edmd, pairs
-from .dispatch import edmd_checks, figures, run_checks
-from .figures import fig_sbm_vs_edmd
+from .dispatch import edmd_checks, run_checks, start_figures
+from .figures import fig_sbm_vs_edmd, with_findings
 from .homogeneity import homogeneity
 from .io import atomic_write, expand_sweeps, is_bench_json, is_study, load, load_bench, sha256, update_index
 from .speed import bench_figures, bench_table
@@ -92,11 +93,12 @@ def _figures_html(figs) -> str:
                    f"<figcaption>{html.escape(cap)}</figcaption></figure>" for cap, b64 in figs)
 
 
-def provenance(ds, path) -> dict:
+def provenance(ds, path, digest=None) -> dict:
+    """The dataset's provenance attributes, its file and SHA-256 (``digest``, if already computed)."""
     out = {k: ds.attrs[k] for k in PROVENANCE if k in ds.attrs}
     out = {k: (v.item() if hasattr(v, "item") else v) for k, v in out.items()}
     out["file"] = str(path)
-    out["sha256"] = sha256(path)
+    out["sha256"] = digest if digest is not None else sha256(path)
     return out
 
 
@@ -108,18 +110,16 @@ def _provenance_html(prov, ds) -> str:
 
 
 def _dataset_section(ds, name, path):
-    hom = None
-    if is_study(ds):
-        checks = run_checks(ds)
-    else:
-        spec = scene(ds)
-        if spec.model == "edmd":
-            hom = homogeneity(ds, spec)
-            checks = edmd_checks(ds, spec, hom)
-        else:
-            checks = run_checks(ds)
-    figs = figures(ds, hom, checks)
-    prov = provenance(ds, path)
+    # the figures need no check (their captions get the checks' findings afterwards): they are drawn in forked
+    # workers while this process hashes the file (in a thread: hashlib releases the GIL) and runs the checks
+    edmd = not is_study(ds) and scene(ds).model == "edmd"
+    hom = homogeneity(ds, scene(ds)) if edmd else None
+    drawing = start_figures(ds, hom)  # forks before the hashing thread starts
+    with ThreadPoolExecutor(1) as hasher:
+        digest = hasher.submit(sha256, path)
+        checks = edmd_checks(ds, scene(ds), hom) if edmd else run_checks(ds)
+        figs = with_findings(drawing.result(), checks)
+        prov = provenance(ds, path, digest.result())
     stab = [c for c in checks if c.name in STABILITY]
     phys = [c for c in checks if c.name not in STABILITY]
     banner = ""

@@ -1,12 +1,14 @@
 """Drawing: matplotlib set up for files (Agg), the PNG encoding of a figure (theory lines on top, light
-log ticks), error bars of replica means, and :func:`render`, which draws a list of figure calls, in
-forked workers where that is safe."""
+log ticks, plain-text log tick labels), error bars of replica means, and :func:`start`, which draws a list of
+figure calls in forked workers where that is safe, while the caller computes the checks."""
 
 import base64
+import functools
 import io
 import math
 import multiprocessing
 import os
+import re
 import sys
 from concurrent.futures import ProcessPoolExecutor
 
@@ -52,9 +54,55 @@ def _light_log_ticks(fig) -> None:
                 axis.set_minor_locator(ticker.NullLocator())
 
 
+#: superscripts of a decade's exponent (U+2070-207B; DejaVu Sans, matplotlib's font, has them)
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+#: matplotlib's log tick labels: ``$\mathdefault{[-][c\times]10^{e}}$``
+_MATHTEXT_LOG_LABEL = re.compile(r"\$\\mathdefault\{(-?)(?:([0-9.]+)\\times)?([0-9.]+)\^\{(-?[0-9]+)\}\}\$")
+
+
+def plain_log_label(label: str) -> str:
+    """``$\\mathdefault{6\\times10^{-2}}$`` as ``6×10⁻²``: the same label in plain text, which matplotlib
+    lays out without mathtext (whose pyparsing grammar parsed each tick label anew, at every size and on every
+    draw: about half a report's drawing time). Any other label is returned unchanged."""
+    m = _MATHTEXT_LOG_LABEL.fullmatch(label)
+    if m is None:
+        return label
+    sign, coeff, base, exponent = m.groups()
+    return ("\u2212" if sign else "") + (f"{coeff}\u00d7" if coeff else "") + base + exponent.translate(_SUPERSCRIPT)
+
+
+@functools.cache
+def _plain_log_formatter():
+    """matplotlib's log-axis formatter, its labels in plain text (a class made on first use: matplotlib loads
+    lazily)."""
+    from matplotlib import ticker
+
+    class PlainLogFormatter(ticker.LogFormatterSciNotation):
+        def __call__(self, x, pos=None):
+            return plain_log_label(super().__call__(x, pos))
+
+    return PlainLogFormatter
+
+
+def _plain_log_labels(fig) -> None:
+    """Log axes' tick labels in plain text (:func:`plain_log_label`), the same ticks and the same numbers."""
+    from matplotlib import ticker
+
+    plain = _plain_log_formatter()
+    for ax in fig.get_axes():
+        for axis in (ax.xaxis, ax.yaxis):
+            for get, put in ((axis.get_major_formatter, axis.set_major_formatter),
+                             (axis.get_minor_formatter, axis.set_minor_formatter)):
+                f = get()
+                if type(f) is ticker.LogFormatterSciNotation:  # matplotlib's default on a log axis
+                    put(plain(f._base, labelOnlyBase=f.labelOnlyBase,
+                                          minor_thresholds=f.minor_thresholds, linthresh=f._linthresh))
+
+
 def png(fig) -> str:
     _theory_on_top(fig)
     _light_log_ticks(fig)
+    _plain_log_labels(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
     pyplot().close(fig)
@@ -90,28 +138,52 @@ def _workers(n_figures: int) -> int:
     return max(1, min(int(want) if want else (os.cpu_count() or 1), n_figures))
 
 
-def render(plan, ds=None) -> list[tuple[str, str]]:
-    """Make the calls of ``plan`` (in order, the same PNG bytes however they are drawn), in forked workers
-    when :func:`_workers` allows; ``ds``'s variables are read into memory first, so that no child reads the
-    file behind it."""
+class Drawing:
+    """Figure calls started by :func:`start`: drawing in forked workers while the caller goes on (the checks),
+    or, in-process, when :meth:`result` asks for them."""
+
+    def __init__(self, plan, pool=None, futures=None):
+        self._plan, self._pool, self._futures = plan, pool, futures
+
+    def result(self) -> list[tuple]:
+        """The figures of the plan, in its order (calls returning None left out, lists spliced in)."""
+        if self._pool is None:
+            results = [f() for f in self._plan]
+        else:
+            try:
+                results = [f.result() for f in self._futures]
+            finally:
+                self._pool.shutdown()
+        out = []
+        for r in results:
+            if r is None:
+                continue
+            out += r if isinstance(r, list) else [r]
+        return out
+
+
+def start(plan, ds=None) -> Drawing:
+    """Start the calls of ``plan`` (the same PNG bytes however they are drawn): in forked workers when
+    :func:`_workers` allows, each call its own task so that the workers share them out; ``ds``'s variables are
+    read into memory first, so that no child reads the file behind it. The children are forked here, before
+    the caller starts any thread."""
     global _PLAN
     n = _workers(len(plan))
-    if n > 1:
-        if ds is not None:  # the children must not read the parent's open netCDF file: figures' data in memory
-            for var in ds.variables.values():
-                if var.nbytes <= FIGURE_DATA_MAX_BYTES:
-                    var.load()  # in place (uniform-grid positions, which no figure draws, stay on disk)
-        _PLAN = plan
-        try:
-            with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork")) as pool:
-                results = list(pool.map(_draw, range(len(plan))))
-        finally:
-            _PLAN = []
-    else:
-        results = [f() for f in plan]
-    out = []
-    for r in results:
-        if r is None:
-            continue
-        out += r if isinstance(r, list) else [r]
-    return out
+    if n == 1:
+        return Drawing(plan)
+    if ds is not None:  # the children must not read the parent's open netCDF file: figures' data in memory
+        for var in ds.variables.values():
+            if var.nbytes <= FIGURE_DATA_MAX_BYTES:
+                var.load()  # in place (uniform-grid positions, which no figure draws, stay on disk)
+    _PLAN = plan
+    try:
+        pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"))
+        futures = [pool.submit(_draw, i) for i in range(len(plan))]  # the first submit forks every worker
+    finally:
+        _PLAN = []
+    return Drawing(plan, pool, futures)
+
+
+def render(plan, ds=None) -> list[tuple]:
+    """Make the calls of ``plan`` and return their figures (:func:`start`, then :meth:`Drawing.result`)."""
+    return start(plan, ds).result()
