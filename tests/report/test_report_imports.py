@@ -48,3 +48,24 @@ def test_report_imports_have_no_cycle():
 def test_the_dispatcher_is_imported_by_no_module_it_dispatches_to():
     users = sorted(m for m, (t, h) in _graph().items() if "dispatch" in t | h)
     assert users == ["page"]
+
+
+def test_a_report_of_a_dataset_never_imports_taichi(tmp_path):
+    """`gg-taichi report` reads datasets: Taichi (seconds to import, and runtime threads that forbid the forked
+    figure workers) must not load, through any import of the report, its figures or the SBM's law."""
+    import json
+    import subprocess
+    import sys
+
+    from report_synthetic import haff_dataset
+
+    ds, _ = haff_dataset()
+    path = tmp_path / "haff.nc"
+    ds.to_netcdf(path)
+    code = ("import sys; from gg_taichi import cli; "
+            f"rc = cli.main(['report', {str(path)!r}, '-o', {str(tmp_path / 'r.html')!r}]); "
+            "print(rc, sorted(m for m in sys.modules if m == 'taichi' or m.startswith('taichi.')))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    rc, loaded = p.stdout.split(" ", 1)
+    assert rc == "0" and json.loads(loaded.replace("'", '"')) == [], p.stdout

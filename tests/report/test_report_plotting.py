@@ -1,0 +1,73 @@
+"""Drawing (report.plotting): log tick labels without mathtext, and figures drawn while the checks run."""
+
+import numpy as np
+
+from gg_taichi.report import plotting
+from gg_taichi.report.common import Check
+from gg_taichi.report.figures import cite, with_findings
+
+
+def test_plain_log_label_writes_matplotlibs_log_labels_in_plain_text():
+    assert plotting.plain_log_label(r"$\mathdefault{10^{3}}$") == "10\u00b3"
+    assert plotting.plain_log_label(r"$\mathdefault{10^{-12}}$") == "10\u207b\u00b9\u00b2"
+    assert plotting.plain_log_label(r"$\mathdefault{10^{0}}$") == "10\u2070"
+    assert plotting.plain_log_label(r"$\mathdefault{6\times10^{-2}}$") == "6\u00d710\u207b\u00b2"
+    assert plotting.plain_log_label(r"$\mathdefault{-10^{4}}$") == "\u221210\u2074"
+    for other in ("", r"$\mathdefault{0}$", r"$\tau_0$", "10^3", r"$\mathdefault{10^{3}}$ x"):
+        assert plotting.plain_log_label(other) == other
+
+
+def test_a_drawn_log_axis_labels_its_decades_without_mathtext():
+    fig, ax = plotting.new_figure()
+    x = np.geomspace(1e-2, 1e5, 50)
+    ax.loglog(x, x ** 2)
+    plotting.png(fig)
+    labels = [t.get_text() for t in ax.get_xticklabels() + ax.get_yticklabels() if t.get_text()]
+    assert labels and not [s for s in labels if "$" in s], labels
+    assert "10\u00b3" in labels and "10\u207b\u00b9" in labels  # the same decades, now in plain text
+
+
+def test_with_findings_ends_a_citing_caption_with_what_its_checks_measured():
+    checks = [Check("haff-law", "pass", expected=31.8, measured=32.1, error=1.1, tolerance=3.0,
+                    reason="within 3 sigma"),
+              Check("tau-v-candidate", "fail", expected=1.0, measured=2.0, error=0.1, tolerance=3.0, reason="off")]
+    figs = [cite("T(t).", "PNG1", "haff-law"), ("EB.", "PNG2"), cite("VACF.", "PNG3", "tau-v-candidate", "absent")]
+    out = with_findings(figs, checks)
+    assert [b for _, b in out] == ["PNG1", "PNG2", "PNG3"]
+    assert out[0][0].startswith("T(t). The haff-law check: ") and "32.1" in out[0][0]
+    assert out[1][0] == "EB."
+    assert out[2][0].startswith("VACF. The tau-v-candidate check: ") and "absent" not in out[2][0]
+    assert [c for c, _ in with_findings(figs)] == ["T(t).", "EB.", "VACF."]  # the checks did not run
+
+
+#: run in a fresh interpreter: the test session's Taichi runtime (conftest) rules out forking in-process
+DRAW_BOTH_WAYS = """
+import os, sys
+from functools import partial
+import numpy as np
+from gg_taichi.report import plotting
+
+def fig(i):
+    f, ax = plotting.new_figure(figsize=(2, 2))
+    ax.semilogy(np.arange(1, 5), np.arange(1, 5) ** (i + 1))
+    return f"figure {i}", plotting.png(f)
+
+plan = [partial(fig, i) for i in range(4)] + [lambda: None]
+os.environ["GG_TAICHI_REPORT_WORKERS"] = "1"
+serial = plotting.start(plan).result()
+os.environ["GG_TAICHI_REPORT_WORKERS"] = "2"
+assert plotting._workers(len(plan)) == 2
+drawing = plotting.start(plan)
+assert drawing._pool is not None  # forked workers draw
+forked = drawing.result()
+print([c for c, _ in serial], forked == serial)
+"""
+
+
+def test_forked_workers_return_the_plans_figures_in_order_with_the_same_bytes():
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", DRAW_BOTH_WAYS], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "['figure 0', 'figure 1', 'figure 2', 'figure 3'] True", p.stdout
