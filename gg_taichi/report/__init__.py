@@ -13,7 +13,7 @@ Modules, one concept each:
 * :mod:`.stability`   hard cases: overlaps, momentum, energy, Carnahan-Starling pressure, early stops
 * :mod:`.compare`     SBM datasets against their exact theory; SBM against EDMD on the same scene
 * :mod:`.speed`       study datasets (error against cost) and the benchmark (performance page)
-* :mod:`.plotting`    matplotlib for files, PNG encoding, error bars; drawing in forked workers
+* :mod:`.plotting`    matplotlib for files, PNG encoding, error bars; drawing in forked workers while the checks run
 * :mod:`.figures`     the figures with captions
 * :mod:`.summary`     the scene line, the cost line and a plain sentence per check
 * :mod:`.dispatch`    which checks and figures a dataset gets (imported by no module it dispatches to)

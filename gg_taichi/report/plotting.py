@@ -175,6 +175,8 @@ def start(plan, ds=None) -> Drawing:
         for var in ds.variables.values():
             if var.nbytes <= FIGURE_DATA_MAX_BYTES:
                 var.load()  # in place (uniform-grid positions, which no figure draws, stay on disk)
+    import matplotlib.pyplot  # noqa: F401 - imported once, here, for every worker (~0.5 s of CPU apiece); each
+    # worker's pyplot() then only selects Agg, and this process keeps its backend
     _PLAN = plan
     try:
         pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"))
@@ -183,7 +185,3 @@ def start(plan, ds=None) -> Drawing:
         _PLAN = []
     return Drawing(plan, pool, futures)
 
-
-def render(plan, ds=None) -> list[tuple]:
-    """Make the calls of ``plan`` and return their figures (:func:`start`, then :meth:`Drawing.result`)."""
-    return start(plan, ds).result()
