@@ -115,11 +115,15 @@ def _dataset_section(ds, name, path):
     edmd = not is_study(ds) and scene(ds).model == "edmd"
     hom = homogeneity(ds, scene(ds)) if edmd else None
     drawing = start_figures(ds, hom)  # forks before the hashing thread starts
-    with ThreadPoolExecutor(1) as hasher:
-        digest = hasher.submit(sha256, path)
-        checks = edmd_checks(ds, scene(ds), hom) if edmd else run_checks(ds)
-        figs = with_findings(drawing.result(), checks)
-        prov = provenance(ds, path, digest.result())
+    try:
+        with ThreadPoolExecutor(1) as hasher:
+            digest = hasher.submit(sha256, path)
+            checks = edmd_checks(ds, scene(ds), hom) if edmd else run_checks(ds)
+            figs = with_findings(drawing.result(), checks)
+            prov = provenance(ds, path, digest.result())
+    except BaseException:
+        drawing.cancel()
+        raise
     stab = [c for c in checks if c.name in STABILITY]
     phys = [c for c in checks if c.name not in STABILITY]
     banner = ""

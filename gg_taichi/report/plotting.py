@@ -145,6 +145,11 @@ class Drawing:
     def __init__(self, plan, pool=None, futures=None):
         self._plan, self._pool, self._futures = plan, pool, futures
 
+    def cancel(self) -> None:
+        """Drop the figures not yet drawn and let the workers go (the caller failed before asking for them)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+
     def result(self) -> list[tuple]:
         """The figures of the plan, in its order (calls returning None left out, lists spliced in)."""
         if self._pool is None:
