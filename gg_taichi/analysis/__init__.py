@@ -24,24 +24,6 @@ Error convention: per-replica particle averages; SE over replicas when
 ``R >= 2``, over particles when ``R == 1`` (see :mod:`.observables`).
 """
 
-from .fitting import FitResult, fit_curve, fit_log_law, fit_power_law, weighted_linear_fit
-from .hcs import (
-    HcsIndicator,
-    first_exceedance,
-    hcs_breakdown_time,
-    hcs_indicator,
-    long_wavelength_energy_ratio,
-    structure_factor_kmin,
-)
-from .laws import (
-    BootstrapExponent,
-    fit_haff,
-    fit_tamsd_model,
-    fit_velocity_decay,
-    local_exponent,
-    log_msd_slope,
-    tamsd_exponent,
-)
 from .observables import (
     Estimate,
     kinetic_energy_per_particle,
@@ -65,6 +47,19 @@ from .tamsd import (
     tamsd,
     tamsd_from_traces,
 )
+
+from ..lazy import exports
+
+#: the fits (SciPy's optimize: ~0.7 s to import) load on first use, so that a run, which reads only the
+#: TAMSD's grids and statistics (NumPy), does not pay for them; the other modules are NumPy and load now
+_LAZY = {
+    "fitting": ("FitResult", "fit_curve", "fit_log_law", "fit_power_law", "weighted_linear_fit"),
+    "laws": ("BootstrapExponent", "fit_haff", "fit_tamsd_model", "fit_velocity_decay", "local_exponent",
+             "log_msd_slope", "tamsd_exponent"),
+    "hcs": ("HcsIndicator", "first_exceedance", "hcs_breakdown_time", "hcs_indicator",
+            "long_wavelength_energy_ratio", "structure_factor_kmin"),
+}
+__getattr__, __dir__, _lazy_all = exports(__name__, {n: m for m, names in _LAZY.items() for n in names})
 
 __all__ = [
     # observables
