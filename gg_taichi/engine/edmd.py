@@ -345,11 +345,11 @@ class EDMD:
                 i = self.st.heap[r, 0]
                 t = self.st.heap_t[r, 0]
                 if t > t_stop:  # no event before the sample: take it
-                    if self._drifted_at(r, tolerance):
+                    if self._drifted_at(r, b, t_stop, tolerance, upos, uslot):
                         self.drift_state[r] = 1  # the host removes the drift, then the sample is taken
                         break
-                    self.drift_state[r] = 0
                     self._write_sample(r, b, t_stop, upos, uslot, lpos, lvel, lcounts, lvirial, lslot)
+                    self.drift_state[r] = 0
                     b += 1
                     continue
                 self.st.t_now[r] = t
@@ -376,13 +376,25 @@ class EDMD:
         return unfinished
 
     @ti.func
-    def _drifted_at(self, r, tolerance) -> ti.i32:
+    def _drifted_at(self, r, b, t, tolerance, upos: ti.template(), uslot: ti.template()) -> ti.i32:
         """1 when replica r's mean velocity has drifted beyond the tolerance (sampling.drifted_replicas'
-        test, in the working precision) and its drift was not just removed (drift_state 2)."""
+        test, in the working precision) and its drift was not just removed (drift_state 2).  In f64 at a
+        uniform sample, the sums ride on the pass that writes the positions (they do not change when the
+        drift is removed: every particle is moved to t first); f32 sums by blocks, in a pass of their own."""
         out = 0
         if ti.static(self.momentum_tolerance < math.inf and self._N > 1):
             if self.drift_state[r] != 2:
-                sv, sv2 = sampling.velocity_sums(self.st, r, ti.Vector([0.0, 0.0, 0.0], dt=self.fp))
+                sv = ti.Vector([0.0, 0.0, 0.0], dt=self.fp)
+                sv2 = ti.cast(0.0, self.fp)
+                if ti.static(self.fp == ti.f64) and uslot[b] >= 0:
+                    u = uslot[b]
+                    for i in range(self._N):  # velocity_sums' order (one block in f64)
+                        v = self.st.vel[r, i] - ti.Vector([0.0, 0.0, 0.0], dt=self.fp)
+                        upos[r, u, i] = sampling.unwrapped_position(self.st, r, i, t)
+                        sv += v
+                        sv2 += v.dot(v)
+                else:
+                    sv, sv2 = sampling.velocity_sums(self.st, r, ti.Vector([0.0, 0.0, 0.0], dt=self.fp))
                 mean = sv / self._N
                 drift = mean - self.st.v_drift[r]
                 v_th = ti.sqrt(ti.max(sv2 / self._N - mean.dot(mean), 0.0))
@@ -395,7 +407,10 @@ class EDMD:
                       lvel: ti.template(), lcounts: ti.template(), lvirial: ti.template(), lslot: ti.template()):
         """Replica r's sample b at t (every event <= t done) into the block's rows."""
         u = uslot[b]
-        if u >= 0:  # into a field on the device: the TAMSD kernel reads it there (3x the speed of an array)
+        # into a field on the device: the TAMSD kernel reads it there (3x the speed of an array); f64 with the
+        # drift check wrote them already (_drifted_at), except right after a removal (the same values)
+        written = ti.static(self.fp == ti.f64 and self.momentum_tolerance < math.inf and self._N > 1)
+        if u >= 0 and (not written or self.drift_state[r] == 2):
             for i in range(self._N):
                 upos[r, u, i] = sampling.unwrapped_position(self.st, r, i, t)
         k = lslot[b]
