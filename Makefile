@@ -19,8 +19,8 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)  ## the package and its dependencies, editable, in .venv
 
-test: $(STAMP)  ## the whole test suite (pytest exit 5, no tests, fails too)
-	$(PY) -m pytest -q tests
+test: $(STAMP)  ## the whole test suite (pytest exit 5, no tests, fails too); the 25 slowest tests listed
+	$(PY) -m pytest -q --durations=25 tests
 
 test-fast: $(STAMP)  ## the tests not marked slow: unit and known-answer tests, no long engine runs
 	$(PY) -m pytest -q -m "not slow" tests

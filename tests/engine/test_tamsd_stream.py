@@ -89,3 +89,17 @@ def test_bad_levels_and_lengths_are_refused():
     s = TamsdStream(1, 2, 101, lags, lengths, lag_levels(lags, 16), 16)
     with pytest.raises(ValueError, match="uniform samples fed"):
         s.add(np.zeros((1, 102, 2, 3)))
+
+
+def test_the_window_grows_to_the_memory_budget():
+    """analysis.stream_window: at least WINDOW; larger while the ensemble's history fits the budget; no larger
+    than every lag exact needs."""
+    from gg_taichi.analysis.tamsd import WINDOW, stream_window
+
+    paper = log_spaced_steps(10_000, 32)  # the default experiment's lags
+    assert stream_window(4 * 1000, paper) == WINDOW == 128  # 98 MB at 128; 172 MB at 256 > 128 MB
+    assert stream_window(4 * 1000, paper, budget=200e6) == 256
+    small = log_spaced_steps(3000, 32)
+    w = stream_window(3 * 300, small)
+    assert w > small.max() and lag_levels(small, w).max() == 0 and w // 2 <= small.max()  # every lag exact, no more
+    assert stream_window(10**7, paper) == WINDOW  # a budget too small for anything: the floor

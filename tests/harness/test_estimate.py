@@ -27,17 +27,6 @@ def test_sizes_follow_the_schema():
     assert longer["uniform"].dataset_bytes - longer["log"].dataset_bytes == pytest.approx(R * 512 * N * 3 * 8, abs=8)
 
 
-def test_estimated_sizes_are_the_written_files(tmp_path):
-    """The estimate against the file a run writes, at each level (coordinates and header within 30 kB)."""
-    for lv in ("none", "log", "uniform"):
-        spec = small(**{"output.trajectories": lv})
-        out = tmp_path / f"{lv}.nc"
-        harness.run_spec(spec, out, progress=False, log=lambda m: None)
-        assert abs(out.stat().st_size - estimate(spec).dataset_bytes) < 30e3, lv
-        assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f"{x}.nc" for x in ("none", "log", "uniform")
-                                                                        if (tmp_path / f"{x}.nc").exists())
-
-
 def test_work_is_kinetic_theory_and_the_step_schedule():
     from gg_taichi.theory import collision_time, haff_time, rescaled_time
 

@@ -105,9 +105,13 @@ def test_without_trajectories_keeps_only_summaries(tmp_path):
 def test_trajectory_levels_store_what_they_name_and_the_same_summaries(dataset, tmp_path, level):
     """none: T, MSD, counts, TAMSD; log: + positions and velocities on the log grid; uniform: + the uniform
     grid's positions. One file, no scratch beside it, and the same bits of everything they share."""
+    from gg_taichi.harness.estimate import estimate
+
     out = tmp_path / f"{level}.nc"
-    harness.run_spec(small(**{"output.trajectories": level}), out, progress=False, log=lambda m: None)
+    spec = small(**{"output.trajectories": level})
+    harness.run_spec(spec, out, progress=False, log=lambda m: None)
     assert [p.name for p in tmp_path.iterdir()] == [out.name]
+    assert abs(out.stat().st_size - estimate(spec).dataset_bytes) < 30e3  # gg-taichi check's size
     ds, full = xr.open_dataset(out), xr.open_dataset(dataset)  # the module's dataset: true = uniform
     assert ("position" in ds) == ("velocity" in ds) == (level != "none")
     assert ("uniform_position" in ds) == (level == "uniform")
@@ -129,18 +133,6 @@ def test_the_runs_tamsd_is_the_full_history_trapezoid(dataset):
     np.testing.assert_allclose(ds.tamsd_sem.values, ref.sem, rtol=1e-8)
     np.testing.assert_allclose(ds.tamsd_eb.values, ref.eb, rtol=1e-8)
     np.testing.assert_allclose(ds.tamsd_replica.values, ref.per_replica, rtol=1e-10)
-
-
-def test_small_scenes_get_every_lag_exact(tmp_path):
-    """300 spheres to 10 tau0, 3001 uniform samples: the ensemble's history fits the memory budget with a window
-    of 4096 (analysis.stream_window), so every lag is exact and the run's TAMSD is the oracle's."""
-    from gg_taichi.analysis import stream_window, tamsd
-    from scenes import haff_small, run
-
-    ds = xr.open_dataset(run(haff_small(trajectories=True, replicas=3), tmp_path / "h.nc"))
-    ref = tamsd(ds.uniform_position.values, 10.0)
-    assert stream_window(3 * 300, ref.lag_steps) > ref.lag_steps.max()
-    np.testing.assert_allclose(ds.tamsd.values, ref.mean, rtol=1e-10)
 
 
 def test_coarse_lags_of_the_paper_scene_stay_within_0p3_se_of_the_full_history(monkeypatch):
