@@ -28,9 +28,9 @@ from .tasks import LOG_BLOCK, UNIFORM_BLOCK, n_particles
 EDMD_COLLISIONS_PER_S = 4.9e5
 #: the SBM's exact kernel, 2 threads (docs/performance.md, 10^6 walkers)
 SBM_PARTICLE_STEPS_PER_S = 3.0e7
-#: the cost per sample and particle of sampling inside the event loop (``make bench``'s sampling case: ~20-26 us per
-#: sample of 4 x 1000 particles on one thread, 2-core AMD EPYC, 2026-12; a launch per sample cost 510 us)
-HOST_S_PER_PARTICLE_SAMPLE = 6e-9
+#: the cost per sample and particle of sampling inside the event loop (``make bench``'s sampling case: ~18 us per
+#: sample of 4 x 1000 particles on one thread, 2-core AMD EPYC, 2026-12; a launch per sample: 268 us)
+HOST_S_PER_PARTICLE_SAMPLE = 4.5e-9
 #: the streaming TAMSD per uniform sample and particle (engine/tamsd_stream.py, 32 lags, 2 threads: 45-55 ns)
 TAMSD_S_PER_PARTICLE_SAMPLE = 5e-8
 #: start-up with the compile: ~4-5 s from Taichi's offline cache, ~16 s cold on this card (issue 19)

@@ -142,7 +142,7 @@ def check_tau_v(ds, spec, kp, hom) -> Check:
     name, fit = supported_tau_v(ds, kp)
     if name is None:
         return not_applicable("tau-v-candidate", "needs constant eps < 1 and velocities on the log grid "
-                                                 "(output.trajectories)")
+                                                 "(output.trajectories: log)")
     gate = hom.gate("tau-v-candidate", fit.window[1], "the velocity-correlation fit")
     if gate:
         return gate

@@ -61,7 +61,7 @@ def check_hcs(hom: Homogeneity, spec) -> Check:
         return not_applicable("hcs-homogeneous", "the SBM model has no spatial structure")
     if not hom.measured:
         return not_applicable("hcs-homogeneous", "needs positions and velocities on the log grid "
-                                                 "(output.trajectories: true) to measure the HCS")
+                                                 "(output.trajectories: log) to measure the HCS")
     # the level held for CONSECUTIVE samples in a row (what a breakdown is measured on)
     held = [np.min(np.stack([x[..., k:x.shape[-1] - CONSECUTIVE + 1 + k] for k in range(CONSECUTIVE)]), axis=0)
             for x in (hom.energy_ratio, hom.structure_factor)]

@@ -65,7 +65,7 @@ def _source(study: "Spec", scene: Optional[specs.Spec], source: str):
     with nc:
         if "uniform_position" not in nc.variables or "t_uniform" not in nc.variables:
             raise StudyError(f"{source}: dataset: {path} has no uniform_position; run a spec with "
-                             "sampling.uniform_dt and output.trajectories: true", path="dataset", source=source)
+                             "sampling.uniform_dt and output.trajectories: uniform", path="dataset", source=source)
         t = np.asarray(nc.variables["t_uniform"][:], float)
     if t.size < 2:
         raise StudyError(f"{source}: dataset: {path} has fewer than 2 uniform samples", path="dataset")
