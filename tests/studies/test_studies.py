@@ -27,8 +27,10 @@ def test_study_dataset_and_checks(tmp_path):
     ex = ds.sel(integrator="exact")
     assert float(ex.err_tamsd.max()) < 4 * float(ds.floor_tamsd.max())
     assert float(ex.msd_pull_max.max()) < 4  # at the floor at every log time, up to one step per interval
-    # one step per output interval costs less than the smallest cap
-    assert float(ex.particle_steps_per_s.isel(dt=-1)) > 0 and float(ex.wall_s.isel(dt=-1)) < float(ex.wall_s.isel(dt=0))
+    # one step per output interval costs less than the smallest cap: the integrator's own time (the run's wall
+    # time also holds the compile and the streaming TAMSD, the same work at every dt)
+    assert float(ex.particle_steps_per_s.isel(dt=-1)) > 0
+    assert float(ex.integration_s.isel(dt=-1)) < float(ex.integration_s.isel(dt=0))
     verdicts = {c.name: c.verdict for c in report.run_checks(report.load(out))}
     assert verdicts["sbm-exact-tamsd"] == "pass" and verdicts["sbm-euler-order"] == "pass"
 
