@@ -223,8 +223,9 @@ def main(arch, precision, out_path, only=None):
     res.setdefault('section_s', []).append(time.perf_counter() - t_start)
     # 7. sampling inside the event loop (one launch a block; capped backends: a launch a sample) against
     # EDMD.sample, and the streaming TAMSD against the full-history oracle (on every backend and precision)
-    res["block_sampling"] = block_sampling(fp)
-    res["tamsd_stream"] = tamsd_stream(fp)
+    if full or precision == "f32":  # the CPU's f64 runs them in-process (tests/engine)
+        res["block_sampling"] = block_sampling(fp)
+        res["tamsd_stream"] = tamsd_stream(fp)
     res["wall_s"] = time.perf_counter() - t_start
     with open(out_path, "w") as f:
         json.dump(res, f, default=lambda x: x.item() if hasattr(x, "item") else float(x))

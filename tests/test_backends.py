@@ -152,6 +152,8 @@ def test_sbm_exact_msd(gpu_name, precision):
 def test_block_sampling_gives_the_bits_of_a_launch_per_sample(backend_name, precision):
     """EDMD.advance_samples (one launch a block; a launch a sample where the driver caps loop iterations)
     writes the bits of EDMD.sample, in f64 and f32 (tests/engine/test_advance_samples.py: f64 in depth)."""
+    if backend_name == "cpu" and precision == "f64":
+        pytest.skip("the CPU in f64: tests/engine/test_advance_samples.py, in-process")
     b = results(backend_name, precision)["block_sampling"]
     assert b["same_bits"] and b["collisions"] > 100
 
@@ -159,6 +161,8 @@ def test_block_sampling_gives_the_bits_of_a_launch_per_sample(backend_name, prec
 def test_streaming_tamsd_against_the_oracle(backend_name, precision):
     """The streaming TAMSD kernel: its exact lags equal the full-history trapezoid to the precision's
     round-off, its coarse ones within 0.3 SE (a random walk; levels 0-3)."""
+    if backend_name == "cpu" and precision == "f64":
+        pytest.skip("the CPU in f64: tests/engine/test_tamsd_stream.py, in-process")
     t = results(backend_name, precision)["tamsd_stream"]
     assert t["nan_same"] and t["levels"] >= 3
     assert t["exact_rel"] < (1e-12 if precision == "f64" else 1e-4), t

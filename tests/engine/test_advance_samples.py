@@ -35,7 +35,9 @@ def _blocked(eng, grid, uniform, log, size):
 
 
 def _compare(make, grid, uniform, log, size):
-    ref = list(make().sample(grid))
+    """(the samples of EDMD.sample, the engine that sampled them, the engine that ran in blocks)."""
+    sampler = make()
+    ref = list(sampler.sample(grid))
     eng = make()
     ups, logs = _blocked(eng, grid, uniform, log, size)
     f = ups[0].dtype if ups else logs[0][0].dtype
@@ -50,7 +52,7 @@ def _compare(make, grid, uniform, log, size):
         assert np.array_equal(c[:, 2], s.n_stale)
         if s.virial is not None:
             assert np.array_equal(w, s.virial.astype(f))
-    return ref, eng
+    return ref, sampler, eng
 
 
 def test_blocks_give_the_bits_of_a_launch_per_sample():
@@ -60,8 +62,8 @@ def test_blocks_give_the_bits_of_a_launch_per_sample():
     t_log = np.concatenate([[0.0], np.geomspace(0.01, 300.0, 40)])
     t_uni = np.arange(0.0, 40.0, 0.25)
     grid = np.union1d(t_log, t_uni)
-    ref, eng = _compare(lambda: _engine(300, 24.0, 0.8, 3, 7, track_virial=True), grid, np.isin(grid, t_uni),
-                        np.isin(grid, t_log), size=37)
+    ref, _, eng = _compare(lambda: _engine(300, 24.0, 0.8, 3, 7, track_virial=True), grid, np.isin(grid, t_uni),
+                           np.isin(grid, t_log), size=37)
     assert ref[-1].n_collisions.min() > 3000  # a cooled gas, many events between samples
     assert eng.stats.calls >= math.ceil(grid.size / 37)
 
@@ -70,11 +72,9 @@ def test_deep_cooling_removes_the_same_drifts():
     """The drift check runs inside the kernel at every sample: same removals, same bits."""
     backend.init("cpu", "f64")
     times = np.concatenate([[0.0], np.geomspace(1.0, 1e18, 60)])
-    ref, eng = _compare(lambda: _engine(200, 20.0, 0.5, 2, 3), times, np.zeros(times.size, bool),
-                        np.ones(times.size, bool), size=16)
+    ref, sampler, eng = _compare(lambda: _engine(200, 20.0, 0.5, 2, 3), times, np.zeros(times.size, bool),
+                                 np.ones(times.size, bool), size=16)
     assert (ref[-1].velocity ** 2).mean() < 1e-30
-    sampler = _engine(200, 20.0, 0.5, 2, 3)
-    list(sampler.sample(times))
     assert eng.stats.drift_removals == sampler.stats.drift_removals > 0
 
 
