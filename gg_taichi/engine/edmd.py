@@ -287,27 +287,33 @@ class EDMD:
                 if t > t_stop:
                     self.done[r] = 1
                     break
-                self.st.t_now[r] = t
-                face = self.st.ev_x[r, i]
-                second = -1  # the other particle to re-predict, if any
-                if face >= 0:
-                    cells.cross(self.st, r, i, face, t)
-                else:
-                    j = self.st.ev_j[r, i]
-                    if prediction.stale(self.st, r, i, j):
-                        self.st.n_stale[r] = self.st.n_stale[r] + 1
-                    else:
-                        collision.collide(self.st, self.rules, self.log, r, i, j, t)
-                        second = j
-                # one call site of predict keeps the kernel small (compile time)
-                for q in range(2):
-                    p = i if q == 0 else second
-                    if p >= 0:
-                        prediction.predict(self.st, r, p, face if q == 0 else -1)
+                self._carry_out(r, i, t)
                 n += 1
             self.popped[r] = n
             unfinished += 1 - self.done[r]
         return unfinished
+
+    @ti.func
+    def _carry_out(self, r, i, t):
+        """Replica r's event of particle i at t (the heap's top): a crossing, a stale prediction renewed or a
+        collision, then the particles it touched re-predicted; the one body of both event-loop kernels."""
+        self.st.t_now[r] = t
+        face = self.st.ev_x[r, i]
+        second = -1  # the other particle to re-predict, if any
+        if face >= 0:
+            cells.cross(self.st, r, i, face, t)
+        else:
+            j = self.st.ev_j[r, i]
+            if prediction.stale(self.st, r, i, j):
+                self.st.n_stale[r] = self.st.n_stale[r] + 1
+            else:
+                collision.collide(self.st, self.rules, self.log, r, i, j, t)
+                second = j
+        # one call site of predict keeps the kernel small (compile time)
+        for q in range(2):
+            p = i if q == 0 else second
+            if p >= 0:
+                prediction.predict(self.st, r, p, face if q == 0 else -1)
 
     @ti.kernel
     def _advance_samples(self, times: ti.types.ndarray(ndim=1), n_times: ti.i32, fresh: ti.i32,
@@ -352,22 +358,7 @@ class EDMD:
                     self.drift_state[r] = 0
                     b += 1
                     continue
-                self.st.t_now[r] = t
-                face = self.st.ev_x[r, i]
-                second = -1
-                if face >= 0:
-                    cells.cross(self.st, r, i, face, t)
-                else:
-                    j = self.st.ev_j[r, i]
-                    if prediction.stale(self.st, r, i, j):
-                        self.st.n_stale[r] = self.st.n_stale[r] + 1
-                    else:
-                        collision.collide(self.st, self.rules, self.log, r, i, j, t)
-                        second = j
-                for q in range(2):
-                    p = i if q == 0 else second
-                    if p >= 0:
-                        prediction.predict(self.st, r, p, face if q == 0 else -1)
+                self._carry_out(r, i, t)
                 n += 1
             self.next_sample[r] = b
             self.done[r] = 1 if b >= n_times else 0
