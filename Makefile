@@ -6,7 +6,6 @@ CLI    := $(PY) -m gg_taichi.cli
 STAMP  := $(VENV)/.installed-stamp
 SPECS  := $(wildcard experiments/*.yaml)
 NAMES  := $(basename $(notdir $(SPECS)))
-HARD   := $(basename $(notdir $(wildcard experiments/hard-cases/*.yaml)))
 DEFAULT_EXPERIMENT := fig2-constant-eps
 
 .PHONY: install test test-fast bench bench-gpu experiment experiments report sbm-speed-error hard-cases clean $(NAMES)
@@ -33,7 +32,10 @@ bench-gpu: $(STAMP)  ## issue 8's GPU check: 4096 replicas, f64 and f32, against
 
 experiment: $(DEFAULT_EXPERIMENT)  ## the paper's Fig. 2 scene: data/ dataset and reports/ HTML
 
-experiments: $(NAMES)  ## every spec in experiments/
+experiments: $(STAMP)  ## every spec in experiments/, in one process (kernels compiled once per scene), a report each
+	$(CLI) run $(SPECS)
+	@for n in $(NAMES); do $(CLI) report $$(ls data/$$n.nc data/$$n--*.nc 2>/dev/null | head -1) \
+	  -o reports/$$n.html --json reports/$$n.json || exit $$?; done
 
 $(NAMES): %: $(STAMP)  ## one target per spec: dataset(s) in data/, report in reports/
 	$(CLI) run experiments/$@.yaml
@@ -52,8 +54,8 @@ $(STUDY_NAMES): %: $(STAMP)  ## one study: experiments/studies/<name>.yaml -> da
 
 hard-cases: $(STAMP)  ## every spec in experiments/hard-cases/ (exit 3, a detected collapse, is an outcome), one report
 	@mkdir -p data/hard-cases
-	@for n in $(HARD); do $(CLI) run experiments/hard-cases/$$n.yaml -o data/hard-cases/$$n.nc --no-progress; \
-	  rc=$$?; echo "hard case $$n: exit $$rc"; [ $$rc -eq 0 ] || [ $$rc -eq 3 ] || exit $$rc; done
+	@$(CLI) run experiments/hard-cases/*.yaml --out-dir data/hard-cases --no-progress; rc=$$?; \
+	  echo "hard cases: exit $$rc (3: a case stopped, as collapse cases should)"; [ $$rc -eq 0 ] || [ $$rc -eq 3 ] || exit $$rc
 	$(CLI) report data/hard-cases/*.nc -o reports/hard-cases.html --json reports/hard-cases.json
 
 report: $(STAMP)  ## a report for every dataset in data/, and the performance page from make bench

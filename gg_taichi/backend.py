@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import taichi as ti
 
-__all__ = ["ti", "init", "current", "BackendError", "BackendInfo", "ARCHES", "advise_huge_pages"]
+__all__ = ["ti", "init", "current", "generation", "shutdown", "BackendError", "BackendInfo", "ARCHES", "advise_huge_pages"]
 
 ARCHES = ("auto", "cpu", "cuda", "vulkan", "metal")
 
@@ -47,6 +47,8 @@ class BackendInfo:
 
 
 _current: BackendInfo | None = None
+#: backends started in this process: fields and compiled kernels live only as long as theirs
+_generation = 0
 
 
 def _arch_obj(name: str):
@@ -147,7 +149,7 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
     A second call with the same arguments returns the existing backend; with
     different ones it raises, because Taichi fields die with a re-init.
     """
-    global _current
+    global _current, _generation
     if arch not in ARCHES:
         raise BackendError(f"backend.arch: unknown arch {arch!r}; use one of {', '.join(ARCHES)}")
     if precision not in ("f64", "f32"):
@@ -183,6 +185,7 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
                     f"backend.precision: {name} has no 64-bit floats here; use precision: f32 or arch: cpu")
             continue
         _current = BackendInfo(name, precision, threads, ".".join(map(str, ti.__version__)), _loop_limit(name))
+        _generation += 1
         if probe is not None and name != "cpu":
             try:
                 probe()
@@ -211,6 +214,22 @@ def _env_threads() -> int | None:
 def current() -> BackendInfo | None:
     """The backend started by :func:`init`, or None before it."""
     return _current
+
+
+def shutdown() -> None:
+    """Stop Taichi: every field and compiled kernel is gone, and the next :func:`init` (or
+    :func:`ensure`) starts afresh.  Only for a caller that holds no Taichi object of its own (the
+    command line between specs): a new backend's first fields make the offline cache hit again."""
+    global _current
+    if _current is not None:
+        ti.reset()
+        _current = None
+
+
+def generation() -> int:
+    """How many backends this process has started: what was built under an earlier one is gone
+    (a Taichi re-init frees every field), so caches of compiled engines key on it."""
+    return _generation
 
 
 def ensure(arch: str = "cpu", precision: str = "f64") -> BackendInfo:

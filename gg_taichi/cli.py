@@ -5,6 +5,7 @@ Examples::
     gg-taichi check experiments/fig2-constant-eps.yaml
     gg-taichi run experiments/fig2-constant-eps.yaml            # -> data/fig2-constant-eps.nc
     gg-taichi run SPEC -o out.nc --arch cpu --force
+    gg-taichi run A.yaml B.yaml --out-dir data/mine                # one process: kernels compiled once per scene
     gg-taichi run SPEC --scheduler tcp://127.0.0.1:8786          # replicas on a Dask cluster
     gg-taichi bench --cases elastic-1e3 --repeats 7
 
@@ -38,11 +39,15 @@ def _parser():
 
     p.add_argument("--version", action="version", version=f"gg-taichi {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    r = sub.add_parser("run", help="run a spec into a netCDF dataset",
-                       description="Run SPEC (YAML) into a dataset. Example: gg-taichi run "
-                                   "experiments/fig2-constant-eps.yaml -o data/fig2.nc")
-    r.add_argument("spec", help="experiment spec (YAML)")
-    r.add_argument("-o", "--out", help="dataset path (default data/<name>.nc; a folder stem for sweeps)")
+    r = sub.add_parser("run", help="run specs into netCDF datasets",
+                       description="Run each SPEC (YAML) into a dataset, in one process: specs and sweep points of "
+                                   "one scene share its compiled kernels. Example: gg-taichi run "
+                                   "experiments/fig2-constant-eps.yaml -o data/fig2.nc. With several specs each goes "
+                                   "on after another's physical stop; the exit code is the worst (2 > 3 > 0).")
+    r.add_argument("spec", nargs="+", metavar="SPEC", help="experiment spec(s) (YAML)")
+    r.add_argument("-o", "--out", help="dataset path, one spec only (default <out-dir>/<name>.nc; a folder stem "
+                                       "for sweeps)")
+    r.add_argument("--out-dir", default="data", help="folder of the datasets named after their specs (default data)")
     r.add_argument("--arch", help="override backend.arch: auto, cpu, cuda, vulkan or metal")
     r.add_argument("--force", action="store_true", help="rerun even if an up-to-date dataset exists")
     r.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://127.0.0.1:8786")
@@ -100,7 +105,10 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def main(argv=None) -> int:
+def main(argv=None, restart: bool | None = None) -> int:
+    """The command line; argv None: ``sys.argv``.  restart: ``run`` may restart Taichi between specs, which
+    frees every Taichi object of the process (``harness.tasks.prepare_backend``): the default allows it only
+    to the command itself (argv None), not to Python code that calls main() with its own objects alive."""
     parser = _parser()
     args, rest = parser.parse_known_args(argv)
     if args.command == "bench":
@@ -119,6 +127,9 @@ def main(argv=None) -> int:
     from . import specs
 
     try:
+        if args.command == "run":
+            return _run([specs.load_spec(path) for path in args.spec], args,
+                        sys.argv[1:] if argv is None else list(argv), argv is None if restart is None else restart)
         spec = specs.load_spec(args.spec)
     except specs.SpecError as exc:
         return _fail(str(exc))
@@ -130,7 +141,7 @@ def main(argv=None) -> int:
             for line in estimate(run).lines():
                 print(f"  {line}")
         return EXIT_OK
-    return _run(spec, args, sys.argv[1:] if argv is None else list(argv))
+    return _fail(f"unknown command {args.command!r}; see gg-taichi --help")  # pragma: no cover
 
 
 def _study(args) -> int:
@@ -206,14 +217,35 @@ def _rerun_command(argv) -> str:
     return "gg-taichi " + shlex.join(argv)
 
 
-def _run(spec, args, argv) -> int:
-    from . import backend, harness
+def _run(spec_list, args, argv, restart: bool) -> int:
+    """``gg-taichi run SPEC [SPEC ...]``: every spec's outputs are checked before any runs; then each runs in
+    this process (Taichi starts afresh only for another backend or an engine not compiled yet:
+    ``harness.tasks.prepare_backend``), and a physical stop (exit 3) or a bad input found while running (2)
+    of one spec does not stop the next; an interrupt stops all."""
+    from pathlib import Path
+
+    from . import backend, harness, specs
 
     if args.arch is not None and args.arch not in backend.ARCHES:
         return _fail(f"--arch: unknown arch {args.arch!r}; use one of {', '.join(backend.ARCHES)}")
-    if args.arch == "metal" and spec.backend.precision == "f64":
-        return _fail("--arch metal: Taichi has no f64 on metal and the spec asks for backend.precision: "
-                     "f64; set precision: f32 in the spec or use --arch cpu")
+    for spec in spec_list:
+        if args.arch == "metal" and spec.backend.precision == "f64":
+            return _fail(f"--arch metal: Taichi has no f64 on metal and {spec.name} asks for backend.precision: "
+                         "f64; set precision: f32 in the spec or use --arch cpu")
+    if args.out and len(spec_list) > 1:
+        return _fail(f"-o names one dataset and {len(spec_list)} specs were given; use --out-dir DIR "
+                     "(each spec writes DIR/<name>.nc)")
+    seen = {}
+    for path, spec in zip(args.spec, spec_list):
+        target = Path(args.out) if args.out else harness.default_output(spec, args.out_dir)
+        if target in seen:
+            return _fail(f"{path} and {seen[target]} both write {target} (the same name: {spec.name}); "
+                         "rename one, or run them apart with -o")
+        seen[target] = path
+        try:  # every output checked before anything runs: a late refusal must not follow finished work
+            harness.check_writable(target)
+        except specs.SpecError as exc:
+            return _fail(str(exc))
 
     def os_error(exc):
         if args.scheduler:
@@ -221,14 +253,24 @@ def _run(spec, args, argv) -> int:
                     "or drop --scheduler")
         return f"{exc.filename or ''}: {exc.strerror or exc}; check the path"
 
-    def work():
-        harness.run_spec(spec, args.out, arch=args.arch, force=args.force, scheduler=args.scheduler,
-                         progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
-
     signal.signal(signal.SIGTERM, _interrupt)
     rerun = _rerun_command(argv)
-    return _command(work, os_error=os_error,
-                    interrupted=f"interrupted; no dataset was left half-written (finished ones are kept). Rerun: {rerun}")
+    codes = []
+    for spec in spec_list:
+        def work(spec=spec):
+            harness.run_spec(spec, args.out, out_dir=args.out_dir, arch=args.arch, force=args.force,
+                             scheduler=args.scheduler, progress=not args.no_progress,
+                             log=lambda m: print(m, file=sys.stderr), restart=restart)
+
+        code = _command(work, os_error=os_error,
+                        interrupted=f"interrupted; no dataset was left half-written (finished ones are kept). "
+                                    f"Rerun: {rerun}")
+        if code == EXIT_INTERRUPTED:
+            return code
+        codes.append(code)
+    if len(spec_list) > 1 and any(codes):
+        print("gg-taichi: " + ", ".join(f"{s.name}: exit {c}" for s, c in zip(spec_list, codes)), file=sys.stderr)
+    return next((c for c in (EXIT_INPUT, EXIT_PHYSICS) if c in codes), max(codes))
 
 
 if __name__ == "__main__":

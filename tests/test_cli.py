@@ -176,3 +176,56 @@ def test_interrupted_sweep_keeps_finished_points_and_no_temporary(tmp_path, monk
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["s"]  # no s.nc, no .s.nc.tmp-*
     assert sorted(p.name for p in (tmp_path / "out" / "s").iterdir()) == [
         "tiny--restitution.value=0.5.nc", "tiny--restitution.value=0.9.nc"]
+
+
+def test_several_specs_run_in_one_process_with_the_bits_of_separate_runs(tmp_path):
+    """`run A B C --out-dir D`: a stopped spec (exit 3) does not stop the next, another precision restarts
+    Taichi, and each dataset has the bits of its spec run alone (issue 19: kernels compiled once per scene)."""
+    import netCDF4
+    import numpy as np
+
+    stop = write(tmp_path, GOOD.replace("name: tiny", "name: stops").replace("t_end: 5.0", "t_end: 1.0e4")
+                 .replace("value: 0.9", "value: 1.0")  # elastic: ~1.5 events per particle per unit time, forever
+                 + "engine: {max_events_per_particle_per_time: 0.5}\n", "stop.yaml")
+    good = write(tmp_path, GOOD, "good.yaml")
+    other = write(tmp_path, GOOD.replace("name: tiny", "name: tiny-eps")
+                  .replace("value: 0.9", "value: 0.7"), "other.yaml")  # the same scene: one engine
+    f32 = write(tmp_path, GOOD.replace("name: tiny", "name: tiny-f32")
+                .replace("{arch: cpu}", "{arch: cpu, precision: f32}"), "f32.yaml")
+    out = tmp_path / "many"
+    proc = cli("run", str(stop), str(good), str(other), str(f32), "--out-dir", str(out), "--no-progress")
+    assert proc.returncode == 3, proc.stderr
+    assert "Traceback" not in proc.stderr and "stops: exit 3" in proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["stops.nc", "tiny-eps.nc", "tiny-f32.nc", "tiny.nc"]
+    alone = cli("run", str(good), "-o", str(tmp_path / "alone.nc"), "--no-progress")
+    assert alone.returncode == 0, alone.stderr
+    with netCDF4.Dataset(out / "tiny.nc") as a, netCDF4.Dataset(tmp_path / "alone.nc") as b:
+        assert set(a.variables) == set(b.variables)
+        for v in a.variables:
+            assert np.array_equal(a[v][:], b[v][:]), v
+    with netCDF4.Dataset(out / "stops.nc") as s, netCDF4.Dataset(out / "tiny-f32.nc") as f, \
+            netCDF4.Dataset(out / "tiny-eps.nc") as e:
+        assert s.getncattr("complete") == "false" and f.getncattr("precision") == "f32"
+        assert not np.array_equal(e["temperature"][:], b_temperature(tmp_path / "alone.nc"))
+
+
+def b_temperature(path):
+    import netCDF4
+
+    with netCDF4.Dataset(path) as d:
+        return d["temperature"][:]
+
+
+@pytest.mark.parametrize("case", ["-o with two specs", "one name twice", "bad second spec"])
+def test_several_specs_refused_before_anything_runs(tmp_path, case):
+    good = write(tmp_path, GOOD, "good.yaml")
+    second = {"-o with two specs": GOOD.replace("name: tiny", "name: b"),
+              "one name twice": GOOD.replace("seed: 1", "seed: 2"),
+              "bad second spec": GOOD.replace("replicas: 1", "replicas: -1")}[case]
+    args = ["run", str(good), str(write(tmp_path, second, "second.yaml")), "--out-dir", str(tmp_path / "d")]
+    if case == "-o with two specs":
+        args += ["-o", str(tmp_path / "x.nc")]
+    line = one_line_error(cli(*args))
+    assert {"-o with two specs": "--out-dir", "one name twice": "both write",
+            "bad second spec": "replicas"}[case] in line
+    assert not (tmp_path / "d").exists() and not (tmp_path / "x.nc").exists()

@@ -64,9 +64,10 @@ def cell_of_position(x, width, M):
 
 
 @ti.func
-def cells_clear(st: ti.template(), r):
-    """Empty every cell of replica r."""
-    for c in range(st.M * st.M * st.M):
+def cells_clear(st: ti.template(), r, n_cells):
+    """Empty every cell of replica r; n_cells = M^3, a kernel argument: with a compile-time trip
+    count LLVM unrolls the loop, which costs compile time and buys nothing (issue 19)."""
+    for c in range(n_cells):
         st.head[r, c] = -1
 
 

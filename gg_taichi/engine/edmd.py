@@ -424,16 +424,18 @@ class EDMD:
         lavapipe ends every loop of an invocation after 65535 in all); the CPU does each
         in one launch, the same operations in the same order as one kernel.
         """
-        self._rebuild_lists()
+        self._rebuild_lists(self._N, self.st.M ** 3)
         all_replicas = np.ones(self.R, np.int32)
         for lo in range(0, self._N, self._predict_chunk):
             self._predict_range(lo, min(lo + self._predict_chunk, self._N), all_replicas)
         for hi in range(self._N // 2, 0, -self._heap_chunk):
-            self._heap_build_range(max(hi - self._heap_chunk, 0), hi)
+            self._heap_build_range(max(hi - self._heap_chunk, 0), hi, self._N)
 
     @ti.kernel
-    def _rebuild_lists(self):
-        """Counters cleared; cell lists from the positions, identity heaps, no predictions."""
+    def _rebuild_lists(self, n: ti.i32, n_cells: ti.i32):
+        """Counters cleared; cell lists from the positions, identity heaps, no predictions.  n = N and
+        n_cells = M^3 are arguments, not constants: a compile-time trip count lets LLVM unroll the list
+        insertion, which doubled this small kernel's compile and first launch (issue 19)."""
         M = ti.static(self.st.M)
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
             if slot % ti.static(self._pad) != 0:
@@ -444,8 +446,8 @@ class EDMD:
             self.st.n_stale[r] = 0
             self.st.virial[r] = 0.0
             self.log.log_n[r] = 0
-            cells.cells_clear(self.st, r)
-            for i in range(self._N):
+            cells.cells_clear(self.st, r, n_cells)
+            for i in range(n):
                 self.st.tp[r, i] = self.st.t_now[r]
                 self.st.count[r, i] = 0
                 cc = cells.cell_of_position(self.st.pos[r, i], ti.static(self.st.width), M)
@@ -454,7 +456,7 @@ class EDMD:
                 self.st.heap[r, i] = i
                 self.st.heap_t[r, i] = prediction.INF
                 self.st.ev_t[r, i] = prediction.INF
-            for i in range(self._N):
+            for i in range(n):
                 self.st.ev_j[r, i] = -1
                 if ti.static(self.st.tc_model):
                     self.st.t_last[r, i] = -prediction.INF
@@ -471,19 +473,19 @@ class EDMD:
                     prediction.predict(self.st, r, i, -1)
 
     @ti.kernel
-    def _heap_build_range(self, lo: ti.i32, hi: ti.i32):
-        """Floyd's heapify, the sift-downs of nodes hi-1 down to lo (hi = N // 2 first: the
-        nodes are first placed in identity order, keyed by ev_t)."""
+    def _heap_build_range(self, lo: ti.i32, hi: ti.i32, n: ti.i32):
+        """Floyd's heapify of n = N nodes, the sift-downs of nodes hi-1 down to lo (hi = N // 2 first:
+        the nodes are first placed in identity order, keyed by ev_t); n an argument as in _rebuild_lists."""
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
             if slot % ti.static(self._pad) != 0:
                 continue
             r = slot // ti.static(self._pad)
-            if hi == ti.static(self._N // 2):
-                for s in range(ti.static(self._N)):
+            if hi == n // 2:
+                for s in range(n):
                     scheduling.place(self.st, r, s, s, self.st.ev_t[r, s])
             k = hi - 1
             while k >= lo:
-                scheduling.sift_down(self.st, r, k, ti.static(self._N))
+                scheduling.sift_down(self.st, r, k, n)
                 k -= 1
 
     @ti.kernel
@@ -506,7 +508,7 @@ class EDMD:
 
     @ti.kernel
     def _place(self, seed_lo: ti.u32, seed_hi: ti.u32, offset: ti.i32, max_attempts: ti.i64,
-               i0: ti.i32, i1: ti.i32):
+               i0: ti.i32, i1: ti.i32, n_cells: ti.i32):
         """Random sequential addition of particles i0..i1-1 in every replica
         (:func:`placement.place_random`)."""
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
@@ -514,7 +516,7 @@ class EDMD:
                 continue
             r = slot // ti.static(self._pad)
             placement.place_random(self.st, self.attempts, self.jammed, r, seed_lo, seed_hi, offset,
-                                   max_attempts, i0, i1)
+                                   max_attempts, i0, i1, n_cells)
 
     @ti.kernel
     def _start(self, seed_lo: ti.u32, seed_hi: ti.u32, offset: ti.i32, temperature: float,
@@ -559,6 +561,22 @@ class EDMD:
             sampling.write_replica(self.st, counts, virial, moments, r)
 
     # ------------------------------------------------------------------ Python API
+    def configure(self, law, regularization: Regularization | None = None,
+                  max_event_rate: float | None = None) -> None:
+        """Another scene's runtime values on this compiled engine (:mod:`.pool`): the law's parameters
+        and the regularisation's tc and v* (``law_p``) and the host's event-rate bound.  The law's kind
+        and which rules are on are compiled in, so they must be this engine's.  Call :meth:`initialize`
+        or :meth:`set_state` next: the run's counters and timers start again."""
+        reg = regularization if regularization is not None else Regularization()
+        if law.kind != self.law.kind or (reg.tc is None) != (self.reg.tc is None) or (
+                reg.v_star is None) != (self.reg.v_star is None):
+            raise ValueError("configure: the restitution law's kind and the tc and v* rules are compiled in; "
+                             "build another EDMD for them")
+        self.law, self.reg, self.max_event_rate = law, reg, max_event_rate
+        self.st.law_p.from_numpy(law_parameters(self.law, self.reg).astype(self._np_fp))
+        self.stats = RunStats()
+        self._initialised = False
+
     def initialize(self, temperature: float = 1.0, placement: str = "random", seed: int = 0,
                    replica_offset: int = 0, max_attempts_per_particle: int = 10_000) -> None:
         """Non-overlapping start, Maxwellian velocities at exactly T0 = m<v^2>/3, t = 0.
@@ -580,7 +598,7 @@ class EDMD:
         if placement == "random":
             for i0 in range(0, self._N, self._place_chunk):
                 self._place(lo, hi, int(replica_offset), int(max_attempts_per_particle) * self._N, i0,
-                            min(i0 + self._place_chunk, self._N))
+                            min(i0 + self._place_chunk, self._N), self.st.M ** 3)
         else:
             self.jammed.fill(0)
         failed = self._start(lo, hi, int(replica_offset), float(temperature), int(self._N > 1))

@@ -54,9 +54,9 @@ def fcc_positions(box, seed: int, replica: int) -> np.ndarray:
 
 @ti.func
 def place_random(st: ti.template(), attempts: ti.template(), jammed: ti.template(), r, seed_lo, seed_hi,
-                 offset, max_attempts, i0, i1):
+                 offset, max_attempts, i0, i1, n_cells):
     """Random sequential addition of particles i0..i1-1 of replica r (i0 = 0: an empty box at
-    t = 0).  Draws keyed by (seed, replica, attempt); ``attempts[r]`` goes on counting across
+    t = 0; n_cells = M^3).  Draws keyed by (seed, replica, attempt); ``attempts[r]`` goes on counting across
     calls, so any split into ranges gives the same positions.  A replica that reaches
     ``max_attempts`` gets ``jammed[r] = 1`` and places no more."""
     M = ti.static(st.M)
@@ -65,7 +65,7 @@ def place_random(st: ti.template(), attempts: ti.template(), jammed: ti.template
         jammed[r] = 0
         attempts[r] = 0
         st.t_now[r] = 0.0
-        cells.cells_clear(st, r)
+        cells.cells_clear(st, r, n_cells)
     attempt = attempts[r]
     if jammed[r] == 0:
         for i in range(i0, i1):

@@ -84,6 +84,12 @@ class TamsdStream:
         self.length_k.from_numpy(self.length_steps.astype(np.int32))
         self.n_done = 0  # uniform samples fed so far
 
+    def reset(self) -> None:
+        """Empty again, as a new accumulator (another run of the same grids: :mod:`.pool`)."""
+        self.acc.fill(0)
+        self.trace.fill(0)
+        self.n_done = 0
+
     def add(self, block, n: int | None = None) -> None:
         """The next uniform samples n_done .. n_done + n - 1: the first ``n`` rows (all by default) of
         ``block``, unwrapped positions as a Taichi vector field (R, rows, N) on the device (read there)

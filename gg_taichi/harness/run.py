@@ -63,15 +63,19 @@ def _make_folder(path: Path) -> None:
                               "choose another -o path") from None
 
 
-def run_one(spec, out: Path, *, arch=None, force=False, client=None, progress=True) -> tuple[Path, bool]:
-    """Run one (expanded) spec into ``out``; returns (path, ran) -- ran False on a cache hit."""
+def run_one(spec, out: Path, *, arch=None, force=False, client=None, progress=True,
+            restart=False) -> tuple[Path, bool]:
+    """Run one (expanded) spec into ``out``; returns (path, ran) -- ran False on a cache hit.
+
+    restart: Taichi may start afresh for this spec (:func:`tasks.prepare_backend`); only for a caller that
+    holds no Taichi object of its own, as the command line."""
     h = specs.spec_hash(spec)
     if out.exists() and not force and dataset.dataset_matches(out, h):
         return out, False
     check_writable(out)
     check_disk(spec, out)  # a dataset that cannot fit fails before anything runs
     if client is None:  # a backend that cannot start (arch, f64) fails before any file exists
-        tasks.ensure_backend(spec, arch)
+        (tasks.prepare_backend if restart else tasks.ensure_backend)(spec, arch)
     _make_folder(out)
     _remove_stale_temporaries(out)
     yaml_text = spec.to_yaml()
@@ -164,8 +168,9 @@ def _summary(res) -> dict:
 
 
 def run_spec(spec, out=None, *, out_dir="data", arch=None, force=False, scheduler=None,
-             progress=True, log=print) -> list[Path]:
-    """Run every sweep point of ``spec``; returns the dataset paths (combined one last)."""
+             progress=True, log=print, restart=False) -> list[Path]:
+    """Run every sweep point of ``spec``; returns the dataset paths (combined one last).  Sweep points
+    of one scene share its compiled engine (engine.pool); ``restart``: see :func:`run_one`."""
     runs = specs.expand_sweep(spec)
     client = None
     if scheduler:
@@ -179,7 +184,8 @@ def run_spec(spec, out=None, *, out_dir="data", arch=None, force=False, schedule
         for run in runs:
             target = Path(out) if (out and len(runs) == 1) else (
                 (Path(out).with_suffix("") / f"{run.name}.nc") if out else default_output(run, out_dir))
-            path, ran = run_one(run, target, arch=arch, force=force, client=client, progress=progress)
+            path, ran = run_one(run, target, arch=arch, force=force, client=client, progress=progress,
+                                restart=restart)
             log(f"{'wrote' if ran else 'up to date'}: {path}")
             paths.append(path)
         if len(runs) > 1:

@@ -57,14 +57,23 @@ class TaskResult:
 
 
 def engine_for(spec, replicas: int, **overrides):
-    """An EDMD engine for the spec's scene (backend must be initialised).
+    """An EDMD engine for the spec's scene (backend must be initialised), from :mod:`gg_taichi.engine.pool`.
 
     Only what the spec asks is compiled in: the TC model and the v* rule with
     ``restitution.tc`` / ``v_star``, the collision virial with ``output.invariants``.
     ``overrides``: further :class:`~gg_taichi.engine.EDMD` arguments (a study's
     ``momentum_tolerance=math.inf``, say: no drift removal).
     """
-    from ..engine import EDMD, Box, Regularization, restitution_law
+    from ..engine import pool
+
+    box, law, kw = _engine_args(spec, overrides)
+    # one compiled engine per configuration in a process: sweep points and specs of one scene share it
+    return pool.edmd(box, law, replicas, **kw)
+
+
+def _engine_args(spec, overrides=None):
+    """(Box, law, keyword arguments) of the spec's EDMD."""
+    from ..engine import Box, Regularization, restitution_law
 
     sysm, rest = spec.system, spec.restitution
     box = Box(sysm.n_particles, sysm.box_length, sysm.radius, sysm.mass)
@@ -75,7 +84,7 @@ def engine_for(spec, replicas: int, **overrides):
         if spec.engine.cell_factor is not None:
             kw["cell_factor"] = spec.engine.cell_factor
         kw["max_event_rate"] = spec.engine.max_events_per_particle_per_time
-    return EDMD(box, law, replicas=replicas, **{**kw, **overrides})
+    return box, law, {**kw, **(overrides or {})}
 
 
 def _invariants(spec) -> bool:
@@ -114,6 +123,27 @@ def ensure_backend(spec, arch: str | None = None):
     if cur is not None and (want in ("auto", cur.arch)) and cur.precision == spec.backend.precision:
         return cur
     return backend.init(want, spec.backend.precision, probe=lambda: smoke_test(spec))
+
+
+def prepare_backend(spec, arch: str | None = None):
+    """:func:`ensure_backend` for a process that holds no Taichi object of its own (the command line,
+    between specs and sweep points): Taichi starts afresh (``backend.shutdown``) for another backend, and
+    for an EDMD configuration the engine pool has not compiled yet -- a new engine's fields would sit in a
+    later SNode tree, which the offline cache never matches, and compile cold (engine.pool)."""
+    from .. import backend
+    from ..engine import pool
+
+    cur = backend.current()
+    if cur is not None:
+        want = arch or spec.backend.arch
+        other = not (want in ("auto", cur.arch) and cur.precision == spec.backend.precision)
+        miss = False
+        if spec.model == "edmd" and pool.size() > 0:
+            box, law, kw = _engine_args(spec)
+            miss = not pool.holds_edmd(box, law, spec.replicas, **kw)
+        if other or miss:
+            backend.shutdown()
+    return ensure_backend(spec, arch)
 
 
 def smoke_test(spec) -> None:
@@ -170,7 +200,7 @@ class _Recorder:
 
     def __init__(self, spec, start: int, count: int, n: int, mass: float, dtype, uniform_sink=None,
                  keep_uniform: bool = False):
-        from ..engine.tamsd_stream import TamsdStream
+        from ..engine import pool
 
         self.start, self.count, self.mass, self.sink, self.dtype = start, count, mass, uniform_sink, dtype
         self.n = n
@@ -201,8 +231,8 @@ class _Recorder:
             lags, lengths = tamsd_steps(self.t_uni.size)
             # from the whole ensemble, not this task's replicas: any split into tasks gives the same bits
             window = stream_window(spec.replicas * n, lags, np.dtype(dtype).itemsize)
-            self.stream = TamsdStream(count, n, self.t_uni.size, lags, lengths, lag_levels(lags, window), window,
-                                      dtype=dtype)
+            self.stream = pool.tamsd_stream(count, n, self.t_uni.size, lags, lengths, lag_levels(lags, window),
+                                            window, dtype=dtype)
         self.tamsd_s = 0.0  # seconds in the TAMSD kernel
         self.urows = None  # SampleBlock.uniform_rows, allocated by the first block
         self.x0 = None
@@ -219,11 +249,12 @@ class _Recorder:
     def blocks(self):
         """(k0, k1, SampleBlock) over the grid: at most UNIFORM_BLOCK uniform and LOG_BLOCK log samples each,
         the uniform ones in device rows shared by every block."""
+        from ..engine import pool
         from ..engine.edmd import SampleBlock
 
-        if self.urows is None:  # the device rows every block's uniform samples go to, allocated once
+        if self.urows is None:  # the device rows every block's uniform samples go to, one field per shape
             rows = min(UNIFORM_BLOCK, self.t_uni.size) if self.t_uni is not None else 1
-            self.urows = SampleBlock.uniform_rows(self.count, rows, self.n, self.dtype)
+            self.urows = pool.uniform_rows(self.count, rows, self.n, self.dtype)
         k0, n = 0, self.grid.size
         cu = np.concatenate([[0], np.cumsum(self.in_uni)])
         cl = np.concatenate([[0], np.cumsum(self.in_log)])
