@@ -149,13 +149,17 @@ class SampleBlock:
     @classmethod
     def allocate(cls, replicas: int, n_particles: int, uslot, lslot, dtype, upos=None) -> "SampleBlock":
         """Host buffers sized for the log rows the slots name (one row at least: no empty kernel argument);
-        ``upos``: the device field of :meth:`uniform_rows` (allocated here when None)."""
+        ``upos``: the device field of :meth:`uniform_rows`; None: :func:`.pool.uniform_rows` of this shape, the
+        rows every block of that shape shares (a new field would compile the event loop again: it is a
+        template argument)."""
         uslot = np.ascontiguousarray(uslot, dtype=np.int32)
         lslot = np.ascontiguousarray(lslot, dtype=np.int32)
         nu, nl = max(int(uslot.max(initial=-1)) + 1, 1), max(int(lslot.max(initial=-1)) + 1, 1)
         R, N = int(replicas), int(n_particles)
         if upos is None:
-            upos = cls.uniform_rows(R, nu, N, dtype)
+            from . import pool
+
+            upos = pool.uniform_rows(R, nu, N, dtype)
         elif upos.shape[1] < nu:
             raise ValueError(f"the uniform rows hold {upos.shape[1]} samples; this block has {nu}")
         return cls(uslot, lslot, upos, np.zeros((R, nl, N, 3), dtype), np.zeros((R, nl, N, 3), dtype),

@@ -56,9 +56,13 @@ def edmd(box, law, replicas: int = 1, *, regularization=None, max_event_rate: fl
 
 def _edmd_key(box, law, replicas, reg, compiled) -> tuple:
     """What is compiled into an EDMD: the box (N, L, a, m), R, the law's kind, which rules are on,
-    the cell factor, the event log, the virial, the momentum tolerance."""
+    the cell factor, the event log, the virial, the momentum tolerance, the scan's and the output
+    loops' forms."""
+    from . import edmd, prediction
+
+    # and the module switches the constructor reads (tests force the branchy scan through GATHER_MAX_N)
     return ("edmd", box, int(replicas), law.kind, reg.tc is not None, reg.v_star is not None,
-            tuple(sorted(compiled.items())))
+            tuple(sorted(compiled.items())), prediction.GATHER_MAX_N, edmd.SERIAL_OUTPUT_SIZE)
 
 
 def holds_edmd(box, law, replicas: int = 1, *, regularization=None, max_event_rate=None, **compiled) -> bool:

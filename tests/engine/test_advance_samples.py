@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from gg_taichi import backend
-from gg_taichi.engine import EDMD, Box, restitution_law
+from gg_taichi.engine import Box, pool, restitution_law
 from gg_taichi.engine.edmd import SampleBlock
 
 
 def _engine(n, L, eps, replicas, seed, **kw):
-    e = EDMD(Box(n, L), restitution_law("constant", value=eps), replicas=replicas, **kw)
+    e = pool.edmd(Box(n, L), restitution_law("constant", value=eps), replicas=replicas, **kw)
     e.initialize(1.0, "random", seed)
     return e
 
@@ -19,7 +19,7 @@ def _engine(n, L, eps, replicas, seed, **kw):
 def _blocked(eng, grid, uniform, log, size):
     """(positions at the uniform times, (pos, vel, counts, virial) at the log times), blocks of ``size``."""
     dtype = np.float64 if eng.info.precision == "f64" else np.float32
-    rows = SampleBlock.uniform_rows(eng.R, size, eng._N, dtype)  # one device field for every block
+    rows = pool.uniform_rows(eng.R, size, eng._N, dtype)  # one device field for every block (and test)
     ups, logs = [], []
     for k0 in range(0, grid.size, size):
         sl = slice(k0, k0 + size)
@@ -35,9 +35,11 @@ def _blocked(eng, grid, uniform, log, size):
 
 
 def _compare(make, grid, uniform, log, size):
-    """(the samples of EDMD.sample, the engine that sampled them, the engine that ran in blocks)."""
+    """(the samples of EDMD.sample, the drift removals it made, the engine that ran in blocks: the pool's
+    same engine, started again)."""
     sampler = make()
     ref = list(sampler.sample(grid))
+    removed = sampler.stats.drift_removals
     eng = make()
     ups, logs = _blocked(eng, grid, uniform, log, size)
     f = ups[0].dtype if ups else logs[0][0].dtype
@@ -52,7 +54,7 @@ def _compare(make, grid, uniform, log, size):
         assert np.array_equal(c[:, 2], s.n_stale)
         if s.virial is not None:
             assert np.array_equal(w, s.virial.astype(f))
-    return ref, sampler, eng
+    return ref, removed, eng
 
 
 def test_blocks_give_the_bits_of_a_launch_per_sample():
@@ -72,10 +74,10 @@ def test_deep_cooling_removes_the_same_drifts():
     """The drift check runs inside the kernel at every sample: same removals, same bits."""
     backend.init("cpu", "f64")
     times = np.concatenate([[0.0], np.geomspace(1.0, 1e18, 60)])
-    ref, sampler, eng = _compare(lambda: _engine(200, 20.0, 0.5, 2, 3), times, np.zeros(times.size, bool),
+    ref, removed, eng = _compare(lambda: _engine(200, 20.0, 0.5, 2, 3), times, np.zeros(times.size, bool),
                                  np.ones(times.size, bool), size=16)
     assert (ref[-1].velocity ** 2).mean() < 1e-30
-    assert eng.stats.drift_removals == sampler.stats.drift_removals > 0
+    assert eng.stats.drift_removals == removed > 0
 
 
 def test_small_event_chunks_resume_mid_block():

@@ -10,13 +10,13 @@ compared with it, including a tiny box (fewer than 3 cells per side, offsets rep
 import numpy as np
 import pytest
 
-from gg_taichi.engine import EDMD, Box, ConstantRestitution, prediction
+from gg_taichi.engine import Box, ConstantRestitution, pool, prediction
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
 
 
 def _run(n, box_length, eps, seed, t_end):
-    eng = EDMD(Box(n, box_length), ConstantRestitution(eps), replicas=2, record_events=3000)
+    eng = pool.edmd(Box(n, box_length), ConstantRestitution(eps), replicas=2, record_events=3000)
     eng.initialize(1.0, "random", seed=seed)
     samples = list(eng.sample(np.linspace(0.0, t_end, 5)[1:]))
     return eng, samples, eng.event_log()

@@ -4,7 +4,7 @@ and its rules against inelastic collapse (TC model, v*)."""
 import numpy as np
 import pytest
 
-from gg_taichi.engine import EDMD, Box, ConstantRestitution, Regularization, ViscoelasticRestitution
+from gg_taichi.engine import Box, ConstantRestitution, Regularization, ViscoelasticRestitution, pool
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
 
@@ -13,8 +13,8 @@ def test_tc_model_makes_close_repeats_elastic():
     """Two spheres in a tiny box meet again sooner than tc: the repeat is elastic."""
     L = 6.5
     for tc, expect_elastic in ((1e-3, False), (100.0, True)):
-        eng = EDMD(Box(2, L), ConstantRestitution(0.5), record_events=4,
-                   regularization=Regularization(tc=tc))
+        eng = pool.edmd(Box(2, L), ConstantRestitution(0.5), record_events=4,
+                        regularization=Regularization(tc=tc))
         c = L / 2
         eng.set_state(np.array([[[c - 1.5, c, c], [c + 1.5, c, c]]]),
                       np.array([[[1.0, 0, 0], [-1.0, 0, 0]]]), 0.0)
@@ -28,8 +28,8 @@ def test_tc_model_makes_close_repeats_elastic():
 
 def test_v_star_rule_is_elastic_below_and_inelastic_above():
     for speed, expect in ((1e-3, 1.0), (1.0, 0.5)):
-        eng = EDMD(Box(2, 40.0), ConstantRestitution(0.5), record_events=2,
-                   regularization=Regularization(v_star=1e-2))
+        eng = pool.edmd(Box(2, 40.0), ConstantRestitution(0.5), record_events=2,
+                        regularization=Regularization(v_star=1e-2))
         c = 20.0
         eng.set_state(np.array([[[c - 1.5, c, c], [c + 1.5, c, c]]]),
                       np.array([[[speed / 2, 0, 0], [-speed / 2, 0, 0]]]), 0.0)
@@ -44,7 +44,7 @@ def test_head_on_collision_scales_the_normal_speed_by_eps_and_keeps_momentum(law
     """A head-on pair at impact speed u leaves at eps(u) u; the total momentum stays 0 and the
     tangential velocities are untouched."""
     u = 3.0
-    eng = EDMD(Box(2, 40.0), law, record_events=1)
+    eng = pool.edmd(Box(2, 40.0), law, record_events=1)
     c = 20.0
     eng.set_state(np.array([[[c - 1.5, c, c], [c + 1.5, c, c]]]),
                   np.array([[[u / 2, 0.25, 0], [-u / 2, 0.25, 0]]]), 0.0)

@@ -8,22 +8,17 @@ The engine must never hang, never let spheres overlap and never fail silently.
 import numpy as np
 import pytest
 
-from gg_taichi.engine import EDMD, Box, CollapseError, ConstantRestitution, Regularization
+from gg_taichi.engine import Box, CollapseError, ConstantRestitution, Regularization, pool
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
 
 SIGMA = 2.0  # sphere diameter (radius 1)
 
 
-_ENGINES = {}  # one compiled engine per configuration: set_state restarts it
-
-
 def pair(dx, dv, eps=1.0, L=40.0, record=8):
-    """Two spheres at separation dx (3-vector) and relative velocity dv, centred in the box."""
-    key = (eps, L, record)
-    if key not in _ENGINES:
-        _ENGINES[key] = EDMD(Box(2, L), ConstantRestitution(eps), record_events=record)
-    eng = _ENGINES[key]
+    """Two spheres at separation dx (3-vector) and relative velocity dv, centred in the box (one compiled
+    engine per (L, record) from the pool: set_state restarts it)."""
+    eng = pool.edmd(Box(2, L), ConstantRestitution(eps), record_events=record)
     c = np.full(3, L / 2)
     dx, dv = np.asarray(dx, float), np.asarray(dv, float)
     pos = np.array([[c + dx / 2, c - dx / 2]])
@@ -48,7 +43,7 @@ def test_overlapping_receding_pair_is_left_alone():
 
 
 def test_pair_at_rest_relative_to_each_other_never_collides_and_the_loop_ends():
-    eng = EDMD(Box(2, 20.0), ConstantRestitution(0.8))
+    eng = pool.edmd(Box(2, 20.0), ConstantRestitution(0.8))
     pos = np.array([[[10.0, 10, 10], [12.0, 10, 10]]])  # touching
     vel = np.array([[[0.3, -0.2, 0.1], [0.3, -0.2, 0.1]]])  # same velocity
     eng.set_state(pos, vel, 0.0)
@@ -83,7 +78,7 @@ def test_symmetric_three_body_simultaneous_collision_is_deterministic():
     vel = np.array([[[1.0, 0, 0], [0.0, 0, 0], [-1.0, 0, 0]]])
 
     def run():
-        eng = EDMD(Box(3, 30.0), ConstantRestitution(1.0), record_events=10)
+        eng = pool.edmd(Box(3, 30.0), ConstantRestitution(1.0), record_events=10)
         eng.set_state(pos, vel, 0.0)
         eng.advance(5.0)
         return eng.snapshot(5.0), eng.event_log()[0]
@@ -112,7 +107,7 @@ def test_lattice_start_with_equal_speeds():
     v -= v.mean(axis=1, keepdims=True)
 
     def run():
-        eng = EDMD(box, ConstantRestitution(1.0))
+        eng = pool.edmd(box, ConstantRestitution(1.0))
         eng.set_state(x, v, 0.0)
         return list(eng.sample([0.0, 2.0, 50.0]))
 
@@ -132,8 +127,8 @@ DENSE = Box(1000, 24.08)  # phi = 0.30
 
 
 def collapse_run(reg=None, max_event_rate=None, t_end=30.0):
-    eng = EDMD(DENSE, ConstantRestitution(0.2), replicas=1, regularization=reg,
-               max_event_rate=max_event_rate)
+    eng = pool.edmd(DENSE, ConstantRestitution(0.2), replicas=1, regularization=reg,
+                    max_event_rate=max_event_rate)
     eng.initialize(1.0, "random", seed=1)
     return eng, list(eng.sample(np.concatenate([[0.0], np.geomspace(0.01, t_end, 20)])))
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gg_taichi.engine import EDMD, Box, ConstantRestitution, ViscoelasticRestitution
+from gg_taichi.engine import Box, ConstantRestitution, ViscoelasticRestitution, pool
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
 
@@ -25,7 +25,7 @@ def kinetic_energy(sample, mass=1.0):
 
 
 def test_elastic_energy_conserved_over_a_million_collisions():
-    eng = EDMD(Box(1000, 40.0), ConstantRestitution(1.0), replicas=1)
+    eng = pool.edmd(Box(1000, 40.0), ConstantRestitution(1.0), replicas=1)
     eng.initialize(1.0, "random", seed=7)
     e0 = kinetic_energy(eng.snapshot(0.0))
     t, s = 0.0, None
@@ -43,7 +43,7 @@ def test_elastic_energy_conserved_over_a_million_collisions():
                          ids=["elastic", "eps0.8", "eps0.3", "viscoelastic"])
 def test_momentum_zero_and_no_overlap_at_every_sample(law):
     box = Box(500, 31.75)  # the paper's density
-    eng = EDMD(box, law, replicas=2)
+    eng = pool.edmd(box, law, replicas=2)
     eng.initialize(1.0, "random", seed=3)
     for s in eng.sample(np.concatenate([[0.0], np.geomspace(0.1, 300.0, 25)])):
         p = s.velocity.sum(axis=1)  # (R, 3), m = 1
@@ -62,7 +62,7 @@ def test_overlap_check_can_fail():
 
 def test_determinism_same_bits_and_replicas_differ():
     def run():
-        eng = EDMD(Box(300, 26.7), ConstantRestitution(0.8), replicas=3)
+        eng = pool.edmd(Box(300, 26.7), ConstantRestitution(0.8), replicas=3)
         eng.initialize(1.0, "random", seed=2015)
         eng.advance(50.0)
         return eng.snapshot(50.0)
@@ -75,7 +75,7 @@ def test_determinism_same_bits_and_replicas_differ():
 
 
 def test_single_particle_reaches_t_end():
-    eng = EDMD(Box(1, 10.0), ConstantRestitution(0.8))
+    eng = pool.edmd(Box(1, 10.0), ConstantRestitution(0.8))
     eng.set_state(np.array([[[5.0, 5.0, 5.0]]]), np.array([[[1.0, 0.5, -0.25]]]), 0.0)
     s = list(eng.sample([0.0, 1e3]))[-1]
     np.testing.assert_allclose(s.position[0, 0], [1005.0, 505.0, 5.0 - 250.0], rtol=1e-12)
@@ -85,9 +85,9 @@ def test_single_particle_reaches_t_end():
 def test_replica_split_gives_the_same_bits():
     """Replicas 0-2 in one engine equal replica 2 alone with replica_offset = 2."""
     box, law = Box(200, 23.4), ConstantRestitution(0.8)
-    whole = EDMD(box, law, replicas=3)
+    whole = pool.edmd(box, law, replicas=3)
     whole.initialize(1.0, "random", seed=77)
-    part = EDMD(box, law, replicas=1)
+    part = pool.edmd(box, law, replicas=1)
     part.initialize(1.0, "random", seed=77, replica_offset=2)
     a = list(whole.sample([0.0, 30.0]))[-1]
     b = list(part.sample([0.0, 30.0]))[-1]
@@ -100,14 +100,14 @@ def test_three_body_inelastic_collapse_is_detected():
     """Collinear spheres with eps = 0.05 < 7 - 4 sqrt(3): infinitely many collisions in finite time."""
     from gg_taichi.engine import CollapseError
 
-    eng = EDMD(Box(3, 30.0), ConstantRestitution(0.05))
+    eng = pool.edmd(Box(3, 30.0), ConstantRestitution(0.05))
     pos = np.array([[[10.0, 15, 15], [12.5, 15, 15], [15.0, 15, 15]]])
     vel = np.array([[[1.0, 0, 0], [0.0, 0, 0], [-1.0, 0, 0]]])
     eng.set_state(pos, vel, 0.0)
     with pytest.raises(CollapseError, match="inelastic collapse"):
         eng.advance(100.0)
     # the same set-up with eps = 0.5 is three collisions and done
-    eng = EDMD(Box(3, 30.0), ConstantRestitution(0.5))
+    eng = pool.edmd(Box(3, 30.0), ConstantRestitution(0.5))
     eng.set_state(pos, vel, 0.0)
     eng.advance(100.0)
     assert 1 <= eng.snapshot(100.0).n_collisions[0] < 10

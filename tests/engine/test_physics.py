@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gg_taichi.analysis import fit_haff
-from gg_taichi.engine import EDMD, Box, ConstantRestitution, ViscoelasticRestitution
+from gg_taichi.engine import Box, ConstantRestitution, ViscoelasticRestitution, pool
 from gg_taichi.theory import collision_time, kinetic_parameters, viscoelastic_tau0
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
@@ -29,7 +29,7 @@ def test_elastic_collision_rate_is_enskog(cell_factor):
     Statistics: ~1e5 collisions, so 0.3 %; Enskog at phi = 0.065 is good to ~1 %.
     """
     tau_c = collision_time(1000, 40.0, 1.0, 1.0, 1.0)
-    eng = EDMD(PAPER, ConstantRestitution(1.0), replicas=2, cell_factor=cell_factor)
+    eng = pool.edmd(PAPER, ConstantRestitution(1.0), replicas=2, cell_factor=cell_factor)
     eng.initialize(1.0, "random", seed=4)
     _, nc = collect(eng, [10.0, 210.0])
     rate = (nc[:, 1] - nc[:, 0]).sum() / (2 * 200.0)
@@ -50,7 +50,7 @@ def test_haff_law_tau0_matches_kinetic_theory():
     """
     kp = kinetic_parameters(1000, 40.0, 1.0, 1.0, 1.0, 0.8)
     assert kp.tau0 == pytest.approx(31.81, abs=0.01)
-    eng = EDMD(PAPER, ConstantRestitution(0.8), replicas=64)
+    eng = pool.edmd(PAPER, ConstantRestitution(0.8), replicas=64)
     eng.initialize(1.0, "random", seed=2015)
     times = np.linspace(0.0, 3 * kp.tau0, 61)
     T, _ = collect(eng, times)
@@ -66,7 +66,7 @@ def test_haff_law_tau0_matches_kinetic_theory():
 def test_haff_check_fails_for_a_wrong_law():
     """The same analysis rejects eps = 0.85 as the paper's eps = 0.8."""
     kp = kinetic_parameters(1000, 40.0, 1.0, 1.0, 1.0, 0.8)
-    eng = EDMD(PAPER, ConstantRestitution(0.85), replicas=2)
+    eng = pool.edmd(PAPER, ConstantRestitution(0.85), replicas=2)
     eng.initialize(1.0, "random", seed=1)
     times = np.linspace(0.0, 5 * kp.tau0, 31)
     T, _ = collect(eng, times)
@@ -84,7 +84,7 @@ def test_viscoelastic_cooling_tends_to_t_minus_five_thirds():
     """
     c1 = 0.2
     tau0 = viscoelastic_tau0(1000, 40.0, 1.0, 1.0, 1.0, c1)
-    eng = EDMD(PAPER, ViscoelasticRestitution(c1, 0.6 * c1**2), replicas=4)
+    eng = pool.edmd(PAPER, ViscoelasticRestitution(c1, 0.6 * c1**2), replicas=4)
     eng.initialize(1.0, "random", seed=5)
     times = np.concatenate([[0.0], np.geomspace(0.3 * tau0, 150 * tau0, 40)])
     T, _ = collect(eng, times)

@@ -4,7 +4,7 @@ lattice and Maxwellian velocities at exactly T0."""
 import numpy as np
 import pytest
 
-from gg_taichi.engine import EDMD, Box, ConstantRestitution
+from gg_taichi.engine import Box, ConstantRestitution, pool
 from gg_taichi.engine.placement import PlacementError, fcc_positions
 from gg_taichi.theory.geometry import fcc_cells, lattice_geometry
 
@@ -14,7 +14,7 @@ from test_invariants import min_pair_distance
 @pytest.mark.slow
 def test_initial_state_exact_temperature_zero_momentum():
     box = Box(1000, 40.0)
-    eng = EDMD(box, ConstantRestitution(0.8), replicas=3)
+    eng = pool.edmd(box, ConstantRestitution(0.8), replicas=3)
     eng.initialize(2.5, "random", seed=1)
     s = eng.snapshot(0.0)
     T = (s.velocity**2).sum(-1).mean(-1) / 3.0  # T = m<v^2>/3
@@ -30,7 +30,7 @@ def test_initial_state_exact_temperature_zero_momentum():
 @pytest.mark.slow
 def test_lattice_start():
     box = Box(500, 16.0)  # phi = 0.51 -> fcc with 4 * 5^3 = 500 sites, gap 2.26 > 2a
-    eng = EDMD(box, ConstantRestitution(1.0))
+    eng = pool.edmd(box, ConstantRestitution(1.0))
     eng.initialize(1.0, "lattice", seed=2)
     s = eng.snapshot(0.0)
     assert min_pair_distance(s.position, 16.0)[0] >= 2.0
@@ -88,6 +88,6 @@ def test_a_single_sphere_always_fits():
 
 @pytest.mark.slow
 def test_jammed_random_placement_names_the_remedy():
-    eng = EDMD(Box(100, 12.0), ConstantRestitution(1.0))  # phi = 0.24, jams with few attempts
+    eng = pool.edmd(Box(100, 12.0), ConstantRestitution(1.0))  # phi = 0.24, jams with few attempts
     with pytest.raises(PlacementError, match="placement: lattice"):
         eng.initialize(1.0, "random", seed=0, max_attempts_per_particle=1)

@@ -7,7 +7,7 @@ collisions started from the same state, repeated along a 1e4-collision run.
 import numpy as np
 import pytest
 
-from gg_taichi.engine import EDMD, Box, ConstantRestitution, ViscoelasticRestitution
+from gg_taichi.engine import Box, ConstantRestitution, ViscoelasticRestitution, pool
 from reference_edmd import next_collisions
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
@@ -16,7 +16,7 @@ WINDOW = 100
 
 
 def _windows(box, law, n_windows, seed, window=WINDOW, temperature=1.0):
-    eng = EDMD(box, law, replicas=1, record_events=window)
+    eng = pool.edmd(box, law, replicas=1, record_events=window)
     eng.initialize(temperature, "random", seed=seed)
     t = 0.0
     compared = 0
@@ -58,7 +58,7 @@ def test_windows_with_wider_cells():
     """Cells wider than a diameter (cell_factor 1.3: 6 per side): a layer-scan bug once
     missed collisions only there."""
     box, law = Box(64, 16.0), ConstantRestitution(1.0)
-    eng = EDMD(box, law, record_events=WINDOW, cell_factor=1.3)
+    eng = pool.edmd(box, law, record_events=WINDOW, cell_factor=1.3)
     assert eng.grid.cells_per_side == 6
     eng.initialize(1.0, "random", seed=3)
     s = eng.snapshot(0.0)
@@ -88,7 +88,7 @@ def test_reference_detects_a_wrong_law():
     box = Box(64, 16.0)
     with pytest.raises(AssertionError):
         eng_law, ref_law = ConstantRestitution(0.8), ConstantRestitution(0.79)
-        eng = EDMD(box, eng_law, record_events=WINDOW)
+        eng = pool.edmd(box, eng_law, record_events=WINDOW)
         eng.initialize(1.0, "random", seed=5)
         s = eng.snapshot(0.0)
         ref = next_collisions(s.position[0], s.velocity[0], 16.0, 1.0, ref_law, 0.0, WINDOW)

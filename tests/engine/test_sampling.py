@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from gg_taichi.engine import EDMD, Box, ConstantRestitution
+from gg_taichi.engine import Box, ConstantRestitution, pool
 from gg_taichi.engine.sampling import MOMENTUM_TOLERANCE, drifted_replicas, momentum_tolerance
 from gg_taichi.theory import kinetic_parameters
 
@@ -14,7 +14,7 @@ from gg_taichi.theory import kinetic_parameters
 @pytest.mark.slow
 def test_sampling_does_not_change_the_event_sequence():
     def run(times):
-        eng = EDMD(Box(200, 23.4), ConstantRestitution(0.8), replicas=1)
+        eng = pool.edmd(Box(200, 23.4), ConstantRestitution(0.8), replicas=1)
         eng.initialize(1.0, "random", seed=9)
         samples = list(eng.sample(times))
         return samples[-1]
@@ -34,7 +34,7 @@ def test_momentum_tolerance_defaults_to_the_precision_and_inf_means_never():
     for bad in (-1e-9, math.nan):
         with pytest.raises(ValueError, match="momentum_tolerance"):
             momentum_tolerance("f64", bad)
-    eng = EDMD(Box(2, 10.0), ConstantRestitution(1.0))
+    eng = pool.edmd(Box(2, 10.0), ConstantRestitution(1.0))
     assert eng.momentum_tolerance == MOMENTUM_TOLERANCE["f64"]
 
 
@@ -57,7 +57,7 @@ def test_drift_is_flagged_beyond_the_tolerance_times_the_thermal_speed():
 def test_deep_cooling_holds_haff_to_1e_minus_40():
     """The paper scene to T/T0 ~ 1e-40 (t = 4e21): local tau0 within 5 % of the fit."""
     kp = kinetic_parameters(1000, 40.0, 1.0, 1.0, 1.0, 0.8)
-    eng = EDMD(Box(1000, 40.0), ConstantRestitution(0.8), replicas=4)
+    eng = pool.edmd(Box(1000, 40.0), ConstantRestitution(0.8), replicas=4)
     eng.initialize(1.0, "random", seed=7)
     times = np.concatenate([[0.0], np.geomspace(1.0, 4e21, 90)])
     T, P = [], []
