@@ -104,8 +104,10 @@ def _corrupt(path, tmp_path, **changes):
 
 @pytest.mark.slow
 def test_a_corrupted_two_replica_run_still_fails(two_replicas, tmp_path):
-    # T ~ t^-1 instead of Haff's t^-2: tau0 far beyond even the 236-sigma tolerance
-    bad = _corrupt(two_replicas, tmp_path, temperature=lambda ds: np.sqrt(ds.temperature))
+    # T ~ t^-0.2 instead of Haff's t^-2 (a gas that hardly cools): tau0 ~ 150 times theory's with a replica
+    # spread that shrinks with it, some 3000 sigma off, far beyond even the 236-sigma level of R = 2.  A milder
+    # T ~ t^-1 is only ~100 sigma off (1 % spread over 2 replicas): inconclusive, rightly, at R = 2
+    bad = _corrupt(two_replicas, tmp_path, temperature=lambda ds: ds.temperature ** 0.1)
     assert checks_of(bad)["haff-law"].verdict == "fail"
     # an ergodic gas would have <delta^2> = <R^2>: give the TAMSD the ensemble MSD's value
     with xr.open_dataset(two_replicas) as good:
