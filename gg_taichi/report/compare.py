@@ -30,9 +30,9 @@ def check_sbm_theory(ds, spec) -> list[Check]:
     law = law_from_spec(spec.sbm)
     t = ds.time.values
     out = []
-    for name, var, th in (("sbm-msd", ds.msd, sbm_msd),
-                          ("sbm-velocity-variance", ds.temperature * 3, sbm_velocity_variance)):
-        y = var.values[:, -1]
+    for name, values, th in (("sbm-msd", ds.msd.values, sbm_msd),
+                             ("sbm-velocity-variance", ds.temperature.values * 3, sbm_velocity_variance)):
+        y = values[:, -1]
         R = len(y)
         err = y.std(ddof=1) / math.sqrt(R) if R > 1 else float("nan")
         expected = float(th(t[-1], law.tau0, law.tau_v0, law.D0, alpha=law.alpha))

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from ..files import atomic_write
 from .common import ReportError, scene
+from .netcdf import open_run
 
 
 def sha256(path) -> str:
@@ -35,19 +36,23 @@ def is_study(ds) -> bool:
 
 
 def load(path):
-    """Open a gg_taichi dataset or study dataset; ReportError (one line) for anything else."""
-    import xarray as xr  # on first use: a report of a bench JSON, and importing the package, need no xarray
-
+    """Open a gg_taichi dataset or study dataset; ReportError (one line) for anything else. A run's dataset is
+    read through netCDF4 (:func:`.netcdf.open_run`: xarray's numbers without its ~0.8 s of imports); any other
+    file through xarray."""
     p = Path(path)
     if not p.exists():
         raise ReportError(f"{p}: no such file")
     if p.is_dir():
         raise ReportError(f"{p}: is a folder; give a dataset file written by gg-taichi run")
-    try:
-        ds = xr.open_dataset(p)
-    except Exception as exc:  # noqa: BLE001 - any reader failure means "not a dataset"
-        raise ReportError(f"{p}: not a netCDF dataset ({type(exc).__name__}); "
-                          "give a file written by gg-taichi run") from None
+    ds = open_run(p)
+    if ds is None:
+        import xarray as xr  # on first use: a report of a run's dataset or of a bench JSON needs no xarray
+
+        try:
+            ds = xr.open_dataset(p)
+        except Exception as exc:  # noqa: BLE001 - any reader failure means "not a dataset"
+            raise ReportError(f"{p}: not a netCDF dataset ({type(exc).__name__}); "
+                              "give a file written by gg-taichi run") from None
     if "spec" not in ds.attrs and ds.attrs.get("sweep") and ds.attrs.get("runs"):
         runs = [r.strip() for r in str(ds.attrs["runs"]).split(",") if r.strip()]
         raise SweepDataset(p, runs)

@@ -69,3 +69,22 @@ def test_a_report_of_a_dataset_never_imports_taichi(tmp_path):
     assert p.returncode == 0, p.stderr
     rc, loaded = p.stdout.split(" ", 1)
     assert rc == "0" and json.loads(loaded.replace("'", '"')) == [], p.stdout
+
+
+def test_a_report_of_a_run_dataset_imports_neither_xarray_nor_dask(tmp_path):
+    """A run's dataset is read through netCDF4 (report.netcdf): xarray and pandas (~0.45 s to import) and Dask
+    (~0.3 s, which xarray imports to decode a string coordinate) must not load for it."""
+    import subprocess
+    import sys
+
+    from report_synthetic import haff_dataset
+
+    ds, _ = haff_dataset()
+    path = tmp_path / "haff.nc"
+    ds.to_netcdf(path)
+    code = ("import sys; from gg_taichi import cli; "
+            f"rc = cli.main(['report', {str(path)!r}, '-o', {str(tmp_path / 'r.html')!r}]); "
+            "print(rc, *sorted({m.split('.')[0] for m in sys.modules} & {'xarray', 'pandas', 'dask'}))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["0"], p.stdout
