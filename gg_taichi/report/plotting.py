@@ -99,10 +99,84 @@ def _plain_log_labels(fig) -> None:
                                           minor_thresholds=f.minor_thresholds, linthresh=f._linthresh))
 
 
+@functools.cache
+def _mathtext_parser():
+    """One mathtext parser for every figure of the process: a renderer's own parser caches its parses, so each
+    figure (a new renderer) parsed its labels anew (~5-10 ms a label)."""
+    from matplotlib.mathtext import MathTextParser
+
+    return MathTextParser("path")  # the kind RendererAgg makes
+
+
+#: inches of canvas added around a figure before it is drawn, so that labels and legends reaching past the
+#: figure's edge are drawn (``bbox_inches="tight"`` shows them) and the cut to the tight box keeps them
+MARGIN_INCHES = 1.0
+
+
+def _add_margin(fig, margin: float) -> bool:
+    """Grow the canvas by ``margin`` inches on every side, the axes keeping their size and their place relative
+    to one another (the subplot parameters rescaled); False, the figure unchanged, if an axes is not on the
+    figure's grid (its place is a figure fraction that would move)."""
+    axes = fig.get_axes()
+    if not all(ax.get_subplotspec() is not None or ax.get_axes_locator() is not None for ax in axes):
+        return False
+    w, h = fig.get_size_inches()
+    p = fig.subplotpars
+    fig.set_size_inches(w + 2 * margin, h + 2 * margin)
+    fig.subplots_adjust(left=(p.left * w + margin) / (w + 2 * margin), right=(p.right * w + margin) / (w + 2 * margin),
+                        bottom=(p.bottom * h + margin) / (h + 2 * margin), top=(p.top * h + margin) / (h + 2 * margin))
+    return True
+
+
+def tight_box(fig, renderer) -> tuple[int, int, int, int] | None:
+    """The pixel rows and columns ``(top, bottom, left, right)`` of the figure's drawn buffer that
+    ``bbox_inches="tight"`` would keep (the artists' tight box, padded by ``savefig.pad_inches``, the padding
+    cut where it leaves the figure); None if an artist reaches outside the figure (a legend beside the axes),
+    which only a second, larger drawing shows."""
+    from matplotlib import rcParams
+
+    box = fig.get_tightbbox(renderer)  # inches, origin at the lower left
+    w, h = fig.canvas.get_width_height(physical=True)
+    dpi = fig.dpi
+    x0, x1, y0, y1 = box.x0 * dpi, box.x1 * dpi, box.y0 * dpi, box.y1 * dpi
+    if x0 < 0 or y0 < 0 or x1 > w or y1 > h:
+        return None
+    pad = rcParams["savefig.pad_inches"] * dpi
+    left, right = max(0, math.floor(x0 - pad)), min(w, math.ceil(x1 + pad))
+    bottom_up, top_up = max(0, math.floor(y0 - pad)), min(h, math.ceil(y1 + pad))
+    return h - top_up, h - bottom_up, left, right  # buffer rows run from the top
+
+
 def png(fig) -> str:
+    """The figure as base64 PNG, cropped to its artists like ``bbox_inches="tight"`` but drawn once: the tight
+    box is taken from the drawn figure and its buffer cut to it (``savefig``'s tight box costs a second,
+    layout-only drawing, a quarter of a report's figure time); a figure with an artist outside its canvas
+    is saved the usual way."""
+    from matplotlib import image
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     _theory_on_top(fig)
     _light_log_ticks(fig)
     _plain_log_labels(fig)
+    fig.set_dpi(DPI)
+    if not _add_margin(fig, MARGIN_INCHES):
+        return _saved_tight(fig)
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    renderer = canvas.get_renderer()
+    renderer.mathtext_parser = _mathtext_parser()
+    canvas.draw()
+    box = tight_box(fig, renderer)
+    if box is None:
+        return _saved_tight(fig)
+    top, bottom, left, right = box
+    buf = io.BytesIO()
+    image.imsave(buf, np.asarray(canvas.buffer_rgba())[top:bottom, left:right], format="png", dpi=DPI)
+    pyplot().close(fig)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _saved_tight(fig) -> str:
+    """matplotlib's own tight PNG (two drawings)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
     pyplot().close(fig)

@@ -71,3 +71,69 @@ def test_forked_workers_return_the_plans_figures_in_order_with_the_same_bytes():
     p = subprocess.run([sys.executable, "-c", DRAW_BOTH_WAYS], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == "['figure 0', 'figure 1', 'figure 2', 'figure 3'] True", p.stdout
+
+
+def _labelled_figure(legend_anchor=None):
+    """A log-log figure whose y label reaches past the figure's left edge (as the EB figure's does)."""
+    fig, ax = plotting.new_figure(figsize=(4, 3))
+    x = np.geomspace(1, 1e4, 30)
+    ax.loglog(x, x ** 0.5, "o-", label=r"$\langle\overline{\delta^2}\rangle$")
+    ax.set(xlabel=r"lag $\Delta$ [time]",
+           ylabel=r"EB $=\langle(\overline{\delta^2})^2\rangle/\langle\overline{\delta^2}\rangle^2-1$ [1] " + "x" * 12)
+    ax.legend(loc="upper left", bbox_to_anchor=legend_anchor) if legend_anchor else ax.legend()
+    return fig
+
+
+def _png_size_and_border(b64):
+    import base64
+    import io
+
+    from PIL import Image
+
+    img = np.asarray(Image.open(io.BytesIO(base64.b64decode(b64))).convert("RGB"))
+    border = np.concatenate([img[0], img[-1], img[:, 0], img[:, -1]])
+    return img.shape[:2], bool((border == 255).all())
+
+
+def _tight(fig):
+    import base64
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=plotting.DPI, bbox_inches="tight")
+    plotting.pyplot().close(fig)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _draws(monkeypatch):
+    from matplotlib.figure import Figure
+
+    count, draw = [0], Figure.draw
+
+    def counted(self, renderer):
+        count[0] += 1
+        return draw(self, renderer)
+
+    monkeypatch.setattr(Figure, "draw", counted)
+    return count
+
+
+def test_a_figure_is_drawn_once_and_cut_to_savefigs_tight_box(monkeypatch):
+    count = _draws(monkeypatch)
+    ours = plotting.png(_labelled_figure())
+    assert count[0] == 1  # savefig's tight box draws twice
+    (h, w), background_border = _png_size_and_border(ours)
+    (th, tw), _ = _png_size_and_border(_tight(_labelled_figure()))
+    assert abs(h - th) <= 2 and abs(w - tw) <= 2, ((h, w), (th, tw))  # the same box, to the rounding of its pixels
+    assert background_border  # nothing cut: the label beyond the figure's edge is inside, its padding around it
+
+
+def test_a_figure_reaching_beyond_the_margin_is_saved_by_savefigs_tight_box(monkeypatch):
+    far = (1.0 + 3 * plotting.MARGIN_INCHES, 1.0)  # a legend three margins right of the axes
+    count = _draws(monkeypatch)
+    ours = plotting.png(_labelled_figure(far))
+    assert count[0] == 3  # the drawing that found the legend outside, then savefig's two
+    (h, w), background_border = _png_size_and_border(ours)
+    (th, tw), _ = _png_size_and_border(_tight(_labelled_figure(far)))
+    assert abs(h - th) <= 2 and abs(w - tw) <= 2 and w > 1000, ((h, w), (th, tw))  # the legend is in
+    assert background_border
