@@ -109,7 +109,7 @@ def _mathtext_parser():
 
 
 #: inches of canvas added around a figure before it is drawn, so that labels and legends reaching past the
-#: figure's edge are drawn (``bbox_inches="tight"`` shows them) and the cut to the tight box keeps them
+#: figure's edge are drawn (``bbox_inches="tight"`` shows them) and the cut to the ink keeps them
 MARGIN_INCHES = 1.0
 
 
@@ -128,31 +128,47 @@ def _add_margin(fig, margin: float) -> bool:
     return True
 
 
-def tight_box(fig, renderer) -> tuple[int, int, int, int] | None:
-    """The pixel rows and columns ``(top, bottom, left, right)`` of the figure's drawn buffer that
-    ``bbox_inches="tight"`` would keep (the artists' tight box, padded by ``savefig.pad_inches``, the padding
-    cut where it leaves the figure); None if an artist reaches outside the figure (a legend beside the axes),
-    which only a second, larger drawing shows."""
-    from matplotlib import rcParams
-
-    box = fig.get_tightbbox(renderer)  # inches, origin at the lower left
+def _placed_outside(fig, renderer) -> bool:
+    """Whether a legend, title, axis label or text of the drawn figure lies (in part) outside its canvas: one
+    drawn wholly past the margin leaves no ink to find. Tick labels sit beside their axes, inside the margin
+    (or their ink touches the edge, which :func:`ink_box` sees)."""
+    artists = list(fig.legends) + list(fig.texts)
+    for ax in fig.get_axes():
+        artists += [ax.get_legend(), ax.title, ax._left_title, ax._right_title, ax.xaxis.label, ax.yaxis.label,
+                    *ax.texts]
     w, h = fig.canvas.get_width_height(physical=True)
-    dpi = fig.dpi
-    x0, x1, y0, y1 = box.x0 * dpi, box.x1 * dpi, box.y0 * dpi, box.y1 * dpi
-    if x0 < 0 or y0 < 0 or x1 > w or y1 > h:
+    for a in artists:
+        if a is None or not a.get_visible() or (hasattr(a, "get_text") and not a.get_text()):
+            continue
+        box = a.get_window_extent(renderer)
+        if box.x0 < 0 or box.y0 < 0 or box.x1 > w or box.y1 > h:
+            return True
+    return False
+
+
+def ink_box(rgba: np.ndarray, pad: int) -> tuple[int, int, int, int] | None:
+    """The rows and columns ``(top, bottom, left, right)`` of a drawn buffer (rows from the top) that hold its
+    ink -- every pixel unlike the corner's, the figure's background -- padded by ``pad`` pixels where the
+    buffer has them; None if ink touches the buffer's edge (an artist reaching past it: cut) or there is none.
+    matplotlib's own tight box (``get_tightbbox``) measures every artist again, a fifth of a figure's time."""
+    ink = np.any(rgba != rgba[0, 0], axis=2)
+    rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
+    if not len(rows):
         return None
-    pad = rcParams["savefig.pad_inches"] * dpi
-    left, right = max(0, math.floor(x0 - pad)), min(w, math.ceil(x1 + pad))
-    bottom_up, top_up = max(0, math.floor(y0 - pad)), min(h, math.ceil(y1 + pad))
-    return h - top_up, h - bottom_up, left, right  # buffer rows run from the top
+    h, w = ink.shape
+    top, bottom, left, right = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    if top == 0 or left == 0 or bottom == h or right == w:
+        return None
+    return max(0, top - pad), min(h, bottom + pad), max(0, left - pad), min(w, right + pad)
 
 
 def png(fig) -> str:
-    """The figure as base64 PNG, cropped to its artists like ``bbox_inches="tight"`` but drawn once: the tight
-    box is taken from the drawn figure and its buffer cut to it (``savefig``'s tight box costs a second,
-    layout-only drawing, a quarter of a report's figure time); a figure with an artist outside its canvas
-    is saved the usual way."""
-    from matplotlib import image
+    """The figure as base64 PNG, cut to its ink like ``bbox_inches="tight"`` but drawn once: on a canvas grown by
+    :data:`MARGIN_INCHES` (so that labels and legends past the figure's edge are drawn), then cut to
+    :func:`ink_box` padded by ``savefig.pad_inches`` (``savefig``'s tight box costs a second, layout-only
+    drawing, a quarter of a report's figure time); a figure whose ink reaches past the margin is saved by
+    ``savefig``'s tight box."""
+    from matplotlib import image, rcParams
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     _theory_on_top(fig)
@@ -165,12 +181,13 @@ def png(fig) -> str:
     renderer = canvas.get_renderer()
     renderer.mathtext_parser = _mathtext_parser()
     canvas.draw()
-    box = tight_box(fig, renderer)
-    if box is None:
+    rgba = np.asarray(canvas.buffer_rgba())
+    box = ink_box(rgba, round(rcParams["savefig.pad_inches"] * DPI))
+    if box is None or _placed_outside(fig, renderer):
         return _saved_tight(fig)
     top, bottom, left, right = box
     buf = io.BytesIO()
-    image.imsave(buf, np.asarray(canvas.buffer_rgba())[top:bottom, left:right], format="png", dpi=DPI)
+    image.imsave(buf, rgba[top:bottom, left:right], format="png", dpi=DPI)
     pyplot().close(fig)
     return base64.b64encode(buf.getvalue()).decode("ascii")
 

@@ -118,13 +118,13 @@ def _draws(monkeypatch):
     return count
 
 
-def test_a_figure_is_drawn_once_and_cut_to_savefigs_tight_box(monkeypatch):
+def test_a_figure_is_drawn_once_and_cut_to_about_savefigs_tight_box(monkeypatch):
     count = _draws(monkeypatch)
     ours = plotting.png(_labelled_figure())
     assert count[0] == 1  # savefig's tight box draws twice
     (h, w), background_border = _png_size_and_border(ours)
     (th, tw), _ = _png_size_and_border(_tight(_labelled_figure()))
-    assert abs(h - th) <= 2 and abs(w - tw) <= 2, ((h, w), (th, tw))  # the same box, to the rounding of its pixels
+    assert abs(h - th) <= 4 and abs(w - tw) <= 4, ((h, w), (th, tw))  # the same box, to its text's blank edges
     assert background_border  # nothing cut: the label beyond the figure's edge is inside, its padding around it
 
 
@@ -137,3 +137,36 @@ def test_a_figure_reaching_beyond_the_margin_is_saved_by_savefigs_tight_box(monk
     (th, tw), _ = _png_size_and_border(_tight(_labelled_figure(far)))
     assert abs(h - th) <= 2 and abs(w - tw) <= 2 and w > 1000, ((h, w), (th, tw))  # the legend is in
     assert background_border
+
+
+def test_a_figure_whose_ink_reaches_past_the_margin_is_saved_by_savefigs_tight_box(monkeypatch):
+    def unclipped():
+        fig, ax = plotting.new_figure(figsize=(3, 2))
+        ax.set_xlim(0, 1)
+        ax.plot([0, 3], [0, 1], clip_on=False)  # a line past the axes, the figure and its margin
+        return fig
+
+    count = _draws(monkeypatch)
+    ours = plotting.png(unclipped())
+    assert count[0] == 3
+    (h, w), _ = _png_size_and_border(ours)
+    (th, tw), _ = _png_size_and_border(_tight(unclipped()))
+    assert abs(h - th) <= 2 and abs(w - tw) <= 2 and w > 500, ((h, w), (th, tw))
+
+
+def test_a_mathtext_label_is_parsed_once_for_every_figure_of_the_process(monkeypatch):
+    from matplotlib import _mathtext
+
+    parsed, parse = [], _mathtext.Parser.parse
+
+    def counted(self, s, *args, **kwargs):
+        parsed.append(s)
+        return parse(self, s, *args, **kwargs)
+
+    monkeypatch.setattr(_mathtext.Parser, "parse", counted)
+    label = r"lag $\Delta_{\rm once}$ [time]"  # a label no other test draws
+    for _ in range(3):
+        fig, ax = plotting.new_figure(figsize=(2, 2))
+        ax.set_xlabel(label)
+        plotting.png(fig)
+    assert parsed.count(label) == 1, parsed  # each figure's renderer parsed it anew before
