@@ -79,18 +79,28 @@ def run_checks(ds) -> list[Check]:
 def figures(ds, hom=None, checks=None) -> list[tuple[str, str]]:
     """(caption, base64 PNG) pairs of one dataset; ``checks`` (the dataset's, if computed) let the captions
     say what was measured instead of what should be seen."""
-    return with_findings(start_figures(ds, hom).result(), checks)
+    drawing = start_figures(ds)
+    add_hcs_figure(drawing, ds, hom)
+    return with_findings(drawing.result(), checks)
 
 
-def start_figures(ds, hom=None) -> Drawing:
-    """Start drawing the figures of one dataset (in forked workers where that is safe), so that the checks
-    run meanwhile; ``with_findings(drawing.result(), checks)`` gives the captioned figures."""
-    return start(figure_plan(ds, hom), ds)
+def start_figures(ds) -> Drawing:
+    """Start drawing the figures of one dataset (in forked workers where that is safe), so that the HCS
+    monitor and the checks run meanwhile; :func:`add_hcs_figure` adds the monitor's figure once it is
+    measured, and ``with_findings(drawing.result(), checks)`` gives the captioned figures."""
+    return start(figure_plan(ds), ds)
 
 
-def figure_plan(ds, hom=None) -> list:
+def add_hcs_figure(drawing: Drawing, ds, hom) -> None:
+    """The HCS monitor's figure (``hom``, measured after the workers forked), before the stability invariants'
+    (the plan's last call) where :func:`figure_plan` left its place."""
+    if hom is not None and hom.measured and not is_study(ds):
+        drawing.add(len(drawing) - 1, fig_hcs, hom)
+
+
+def figure_plan(ds) -> list:
     """The figures of one dataset as calls still to make (each returns (caption, base64 PNG) or a
-    :func:`.figures.cite` triple); none needs the checks."""
+    :func:`.figures.cite` triple), but the HCS monitor's (:func:`add_hcs_figure`); none needs the checks."""
     if is_study(ds):
         return [lambda: study_figures(ds)]  # one call, several figures
     spec = scene(ds)
@@ -113,7 +123,5 @@ def figure_plan(ds, hom=None) -> list:
         out.append(call(fig_velocity, ds, spec, kp, vp))
     if has_tamsd and "tamsd_eb" in ds:
         out.append(call(fig_eb, ds))
-    if hom is not None and hom.measured:
-        out.append(call(fig_hcs, hom))
-    out.append(call(fig_stability, ds, spec))  # None when the dataset has no invariants
+    out.append(call(fig_stability, ds, spec))  # None when the dataset has no invariants; last: add_hcs_figure
     return out

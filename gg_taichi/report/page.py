@@ -19,7 +19,7 @@ from pathlib import Path
 from ..files import GENERATOR, check_outputs
 from .common import scene
 from .compare import check_sbm_vs_edmd, pairs
-from .dispatch import edmd_checks, run_checks, start_figures
+from .dispatch import add_hcs_figure, edmd_checks, run_checks, start_figures
 from .figures import fig_sbm_vs_edmd, with_findings
 from .homogeneity import homogeneity
 from .io import atomic_write, expand_sweeps, is_bench_json, is_study, load, load_bench, sha256, update_index
@@ -111,11 +111,13 @@ def _provenance_html(prov, ds) -> str:
 
 def _dataset_section(ds, name, path):
     # the figures need no check (their captions get the checks' findings afterwards): they are drawn in forked
-    # workers while this process hashes the file (in a thread: hashlib releases the GIL) and runs the checks
+    # workers while this process measures the HCS monitor (whose figure then joins them), hashes the file (in a
+    # thread: hashlib releases the GIL) and runs the checks
     edmd = not is_study(ds) and scene(ds).model == "edmd"
-    hom = homogeneity(ds, scene(ds)) if edmd else None
-    drawing = start_figures(ds, hom)  # forks before the hashing thread starts
+    drawing = start_figures(ds)  # forks before the hashing thread starts
     try:
+        hom = homogeneity(ds, scene(ds)) if edmd else None
+        add_hcs_figure(drawing, ds, hom)
         with ThreadPoolExecutor(1) as hasher:
             digest = hasher.submit(sha256, path)
             checks = edmd_checks(ds, scene(ds), hom) if edmd else run_checks(ds)

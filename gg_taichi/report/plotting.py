@@ -235,6 +235,18 @@ class Drawing:
 
     def __init__(self, plan, pool=None, futures=None):
         self._plan, self._pool, self._futures = plan, pool, futures
+        self._added = []  # (position in the plan's order, the call or its future)
+
+    def __len__(self) -> int:
+        """The calls of the plan (the added ones not counted)."""
+        return len(self._plan)
+
+    def add(self, at: int, fn, *args) -> None:
+        """One more figure, ``fn(*args)``, placed before the plan's call ``at`` in :meth:`result`: a figure that
+        needs what the caller computes after the workers forked (the HCS monitor). ``fn`` is a module-level
+        function and ``args`` are picklable: a worker gets them by pickle, not by the fork."""
+        call = self._pool.submit(fn, *args) if self._pool is not None else functools.partial(fn, *args)
+        self._added.append((at, call))
 
     def cancel(self) -> None:
         """Drop the figures not yet drawn and let the workers go (the caller failed before asking for them)."""
@@ -243,11 +255,15 @@ class Drawing:
 
     def result(self) -> list[tuple]:
         """The figures of the plan, in its order (calls returning None left out, lists spliced in)."""
+        calls = list(self._plan if self._pool is None else self._futures)
+        # later positions (and, at one position, later additions) first: the indices still to insert at hold
+        for _, (at, call) in sorted(enumerate(self._added), key=lambda e: (e[1][0], e[0]), reverse=True):
+            calls.insert(at, call)
         if self._pool is None:
-            results = [f() for f in self._plan]
+            results = [f() for f in calls]
         else:
             try:
-                results = [f.result() for f in self._futures]
+                results = [f.result() for f in calls]
             finally:
                 self._pool.shutdown()
         out = []

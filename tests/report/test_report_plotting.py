@@ -54,23 +54,26 @@ def fig(i):
 
 plan = [partial(fig, i) for i in range(4)] + [lambda: None]
 os.environ["GG_TAICHI_REPORT_WORKERS"] = "1"
-serial = plotting.start(plan).result()
+drawing = plotting.start(plan)
+drawing.add(2, fig, 9)  # computed after the start: sent to a worker by pickle
+serial = drawing.result()
 os.environ["GG_TAICHI_REPORT_WORKERS"] = "2"
 assert plotting._workers(len(plan)) == 2
 drawing = plotting.start(plan)
 assert drawing._pool is not None  # forked workers draw
+drawing.add(2, fig, 9)
 forked = drawing.result()
 print([c for c, _ in serial], forked == serial)
 """
 
 
-def test_forked_workers_return_the_plans_figures_in_order_with_the_same_bytes():
+def test_forked_workers_return_the_plans_figures_and_an_added_one_in_order_with_the_same_bytes():
     import subprocess
     import sys
 
     p = subprocess.run([sys.executable, "-c", DRAW_BOTH_WAYS], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.strip() == "['figure 0', 'figure 1', 'figure 2', 'figure 3'] True", p.stdout
+    assert p.stdout.strip() == "['figure 0', 'figure 1', 'figure 9', 'figure 2', 'figure 3'] True", p.stdout
 
 
 def _labelled_figure(legend_anchor=None):
