@@ -138,8 +138,10 @@ def test_the_runs_tamsd_is_the_full_history_trapezoid(dataset):
 def test_coarse_lags_of_the_paper_scene_stay_within_0p3_se_of_the_full_history(monkeypatch):
     """The paper scene (N = 1000, eps = 0.8, uniform dt = 1), 2 replicas to t = 5000, the window the default
     experiment gets (128: lags >= 128 over every 2^l-th origin): the TAMSD within 0.3 SE of the full-history
-    trapezoid at every (length, lag) -- issue 15's bound (the default experiment itself: 0.18, docs/performance.md)."""
+    trapezoid at every (length, lag) -- issue 15's bound (the default experiment itself: 0.18, docs/performance.md),
+    the SE being that of the particles' mean."""
     import importlib
+    import warnings
 
     from gg_taichi.analysis import lag_levels, tamsd, tamsd_from_traces
 
@@ -153,5 +155,12 @@ def test_coarse_lags_of_the_paper_scene_stay_within_0p3_se_of_the_full_history(m
     got = tamsd_from_traces(res.tamsd_traces, 1.0, res.tamsd_lag_steps, res.tamsd_length_steps)
     assert lag_levels(ref.lag_steps).max() >= 5  # origins every 32 samples and coarser
     ok = np.isfinite(ref.mean)
-    z = np.abs(got.mean - ref.mean)[ok] / ref.sem[ok]
+    # the yardstick: the SE of a mean over the N R particles' values, not over the 2 replicas' means, whose
+    # one-degree-of-freedom SE falls 10x below its typical size at some cell by chance (on the Xeon's bits: z = 1.13
+    # at a cell off by 0.09 %); the two agree within 1.3x in the median. The test fails at a window of 32 (z = 1.34).
+    traces = np.asarray(res.tamsd_traces, dtype=float)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # NaN cells: lag > length
+        sem = np.nanstd(traces, axis=(0, 1), ddof=1) / np.sqrt(traces.shape[0] * traces.shape[1])
+    z = np.abs(got.mean - ref.mean)[ok] / sem[ok]
     assert z.max() < 0.3, z.max()
