@@ -54,26 +54,24 @@ def test_a_report_of_a_dataset_never_imports_taichi(tmp_path):
     """`gg-taichi report` reads datasets: Taichi (seconds to import, and runtime threads that forbid the forked
     figure workers) must not load, through any import of the report, its figures or the SBM's law."""
     import json
-    import subprocess
-    import sys
 
-    from report_synthetic import haff_dataset
-
-    ds, _ = haff_dataset()
-    path = tmp_path / "haff.nc"
-    ds.to_netcdf(path)
-    code = ("import sys; from gg_taichi import cli; "
-            f"rc = cli.main(['report', {str(path)!r}, '-o', {str(tmp_path / 'r.html')!r}]); "
-            "print(rc, sorted(m for m in sys.modules if m == 'taichi' or m.startswith('taichi.')))")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr
-    rc, loaded = p.stdout.split(" ", 1)
-    assert rc == "0" and json.loads(loaded.replace("'", '"')) == [], p.stdout
+    out = _report_in_a_fresh_interpreter(
+        tmp_path, "sorted(m for m in sys.modules if m == 'taichi' or m.startswith('taichi.'))")
+    rc, loaded = out.split(" ", 1)
+    assert rc == "0" and json.loads(loaded.replace("'", '"')) == [], out
 
 
 def test_a_report_of_a_run_dataset_imports_neither_xarray_nor_dask(tmp_path):
     """A run's dataset is read through netCDF4 (report.netcdf): xarray and pandas (~0.45 s to import) and Dask
     (~0.3 s, which xarray imports to decode a string coordinate) must not load for it."""
+    out = _report_in_a_fresh_interpreter(
+        tmp_path, "*sorted({m.split('.')[0] for m in sys.modules} & {'xarray', 'pandas', 'dask'})")
+    assert out.split() == ["0"], out
+
+
+def _report_in_a_fresh_interpreter(tmp_path, printed: str) -> str:
+    """stdout of ``print(rc, <printed>)`` after ``gg-taichi report`` of a synthetic Haff dataset, in a new
+    interpreter (so that no module of this test process counts)."""
     import subprocess
     import sys
 
@@ -84,7 +82,7 @@ def test_a_report_of_a_run_dataset_imports_neither_xarray_nor_dask(tmp_path):
     ds.to_netcdf(path)
     code = ("import sys; from gg_taichi import cli; "
             f"rc = cli.main(['report', {str(path)!r}, '-o', {str(tmp_path / 'r.html')!r}]); "
-            "print(rc, *sorted({m.split('.')[0] for m in sys.modules} & {'xarray', 'pandas', 'dask'}))")
+            f"print(rc, {printed})")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.split() == ["0"], p.stdout
+    return p.stdout
