@@ -108,7 +108,7 @@ def _attr(value):
 
 
 def _readable(nc_var) -> bool:
-    """Whether xarray would give this variable's stored values unchanged (NaN fill only) -- else None."""
+    """Whether xarray would give this variable's stored values unchanged (NaN fill only) (False: xarray reads the file)."""
     if nc_var.dtype is str:  # a coordinate such as spatial (x, y, z): decoded to fixed-width unicode
         return "_FillValue" not in nc_var.ncattrs() and nc_var.dimensions == (nc_var.name,)
     kind = np.dtype(nc_var.dtype).kind
