@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy import optimize
 
 __all__ = ["FitResult", "weighted_linear_fit", "fit_curve", "fit_power_law", "fit_log_law"]
 
@@ -165,6 +164,8 @@ def fit_curve(
         params = list(inspect.signature(model).parameters)[1:]
         n_par = len(p0) if p0 is not None else len(params)
         param_names = tuple(params[:n_par])
+    from scipy import optimize  # here: scipy.optimize's import (~0.4 s) is paid by a fit, not by every import
+
     popt, pcov = optimize.curve_fit(model, xs, ys, p0=p0, sigma=sigma,
                                     absolute_sigma=sigma is not None, bounds=bounds, **kwargs)
     if sigma is not None:

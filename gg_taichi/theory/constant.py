@@ -23,7 +23,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from scipy import integrate, special
 
 
 # --------------------------------------------------------------------------- helpers
@@ -50,6 +49,8 @@ def _quad(f, a, b, scale, epsrel=1e-10):
             pts.append(a + scale * 4.0 ** k)
             k += 1
     pts.append(b)
+    from scipy import integrate  # here: its import (~0.7 s with scipy.optimize) is paid only by a quadrature
+
     total = 0.0
     with warnings.catch_warnings():
         warnings.simplefilter("error", integrate.IntegrationWarning)
@@ -80,6 +81,43 @@ def _time_average(delta, t, increment, scale):
         else:
             res[idx] = _quad(lambda s: increment(s, di), 0.0, ti - di, scale(di)) / (ti - di)
     return _out(res)
+
+
+#: Gauss-Legendre panels of :func:`_log_time_average`: width in ln(s + origin) and nodes per panel
+_LOG_PANEL_WIDTH, _LOG_PANEL_NODES = 0.5, 10
+#: (Delta, t) pairs per vectorised block of :func:`_log_time_average` (bounds its temporary arrays)
+_LOG_BLOCK = 2048
+
+
+def _log_time_average(delta, t, increment, origin):
+    """(1/(t-delta)) int_0^{t-delta} increment(s, delta) ds for each (delta, t) pair, vectorised.
+
+    ``increment(s, d)`` takes arrays (it broadcasts). Gauss-Legendre on panels of equal width in
+    x = ln(1 + s/origin), with ds = (origin + s) dx: an integrand that is analytic in s away from
+    s <= -origin (as Xi's, whose singularity is at s = -origin - delta) is analytic in x within the
+    strip |Im x| < pi, so panels 0.5 wide with 10 nodes converge to rounding error (~1e-15 relative)
+    whatever the scales delta and t - delta. At delta == t the limit increment(0, delta) is returned.
+    """
+    from numpy.polynomial.legendre import leggauss
+
+    d, tt = _lag_and_length(delta, t)
+    flat_d, flat_T = d.ravel(), (tt - d).ravel()
+    res = np.empty(flat_d.shape)
+    nodes, weights = leggauss(_LOG_PANEL_NODES)
+    for lo in range(0, flat_d.size, _LOG_BLOCK):
+        dd, T = flat_d[lo:lo + _LOG_BLOCK], flat_T[lo:lo + _LOG_BLOCK]
+        span = np.log1p(T / origin)                          # x at s = T
+        panels = max(1, int(np.ceil(span.max(initial=0.0) / _LOG_PANEL_WIDTH)))
+        h = span / panels                                    # each pair's panel width (<= 0.5)
+        # x of every node: (pair, panel * node)
+        unit = (np.arange(panels)[:, None] + 0.5 * (nodes[None, :] + 1.0)).ravel()
+        x = h[:, None] * unit[None, :]
+        w = (0.5 * h[:, None]) * np.tile(weights, panels)[None, :]
+        u = origin * np.exp(x)                               # origin + s, = ds/dx
+        integral = np.sum(increment(u - origin, dd[:, None]) * u * w, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            res[lo:lo + _LOG_BLOCK] = np.where(T > 0, integral / T, increment(np.zeros_like(dd), dd))
+    return _out(res.reshape(d.shape))
 
 
 # --------------------------------------------------------------------------- Eqs. 1-6
@@ -180,14 +218,16 @@ def tamsd_sbm_part_asymptote(delta, t, tau0, D0):
 def tamsd_xi(delta, t, tau0, tau_v0, D0):
     """Ballistic-correlation part Xi(Delta) of Eq. (S3), by quadrature (length^2, <= 0).
 
-    Xi = 6 D0 tau_v0/(t-Delta) int_0^{t-Delta} [(1 + Delta/(t'+tau0))^-beta - 1] dt'.
+    Xi = 6 D0 tau_v0/(t-Delta) int_0^{t-Delta} [(1 + Delta/(t'+tau0))^-beta - 1] dt', on
+    Gauss-Legendre panels in ln(1 + t'/tau0) (:func:`_log_time_average`): all (Delta, t) pairs
+    at once, so that a fit of Eqs. S1-S3 (the report's tamsd-full-fit) costs milliseconds.
     """
     beta = tau0 / tau_v0
 
     def increment(s, d):
         return 6.0 * D0 * tau_v0 * np.expm1(-beta * np.log1p(d / (s + tau0)))
 
-    return _time_average(delta, t, increment, lambda d: min(tau0, d) if d > 0 else tau0)
+    return _log_time_average(delta, t, increment, float(tau0))
 
 
 def tamsd(delta, t, tau0, tau_v0, D0):
@@ -202,8 +242,10 @@ def tamsd(delta, t, tau0, tau_v0, D0):
 
 def c_beta(beta):
     """C(beta) of Eq. (S8) in the limit Delta/t -> 0: gamma + 1/beta + psi(beta)."""
+    from scipy.special import digamma
+
     beta = np.asarray(beta, dtype=float)
-    return _out(np.euler_gamma + 1.0 / beta + special.digamma(beta))
+    return _out(np.euler_gamma + 1.0 / beta + digamma(beta))
 
 
 def tamsd_asymptote(delta, t, tau0, tau_v0, D0):

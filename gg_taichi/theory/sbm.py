@@ -31,7 +31,6 @@ MSD is again ~ Delta/t for tau0 << Delta << t (see :func:`ultraslow_sbm_tamsd_as
 from __future__ import annotations
 
 import numpy as np
-from scipy import integrate
 
 from .constant import _lag_and_length, _out, _quad, _time_average, c_beta
 from .constant import tamsd as _granular_tamsd
@@ -132,6 +131,8 @@ class _Cumulative:
             dd = D0 * x ** (alpha - 1.0)
             w, p, m, _ = y
             return tau0 * x * np.array([-2.0 * w / tv + 2.0 * dd / tv ** 2, w - p / tv, 6.0 * p, m])
+
+        from scipy import integrate  # here: imported only by a model that needs the ODE
 
         scale = np.array([w0, w0 * tau_v0, w0 * tau_v0 ** 2, w0 * tau_v0 ** 3])
         self.sol = integrate.solve_ivp(rhs, (0.0, np.log1p(t_max / tau0)), [w0, 0.0, 0.0, 0.0],

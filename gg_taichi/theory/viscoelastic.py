@@ -17,14 +17,15 @@ length, 0 <= delta <= t, broadcast together; 3-D MSDs in length^2).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy import special
 
 from .constant import _lag_and_length, _out, _time_average
 from .kinetic import collision_time
 
 #: 1/tau0_visco = VISCO_COOLING_COEFF * c1 (T0/m)^(1/10) / tau_c(0), = 2^(16/5) Gamma(21/10)/20.
-VISCO_COOLING_COEFF = 2.0 ** (16.0 / 5.0) * special.gamma(2.1) / 20.0
+VISCO_COOLING_COEFF = 2.0 ** (16.0 / 5.0) * math.gamma(2.1) / 20.0
 
 
 def viscoelastic_tau0(n_particles, box_length, radius, mass, temperature, c1):

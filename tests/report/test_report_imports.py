@@ -69,6 +69,14 @@ def test_a_report_of_a_run_dataset_imports_neither_xarray_nor_dask(tmp_path):
     assert out.split() == ["0"], out
 
 
+def test_a_report_of_a_constant_eps_dataset_imports_no_scipy_integrate(tmp_path):
+    """Xi of Eq. (S3), which the tamsd-full-fit check evaluates at every step of its fit, is a vectorised
+    Gauss-Legendre sum (theory.constant._log_time_average): scipy.integrate (~0.7 s to import, with
+    scipy.sparse and f2py) must not load for a constant-eps report."""
+    out = _report_in_a_fresh_interpreter(tmp_path, "'scipy.integrate' in sys.modules")
+    assert out.split() == ["0", "False"], out
+
+
 def _report_in_a_fresh_interpreter(tmp_path, printed: str) -> str:
     """stdout of ``print(rc, <printed>)`` after ``gg-taichi report`` of a synthetic Haff dataset, in a new
     interpreter (so that no module of this test process counts)."""

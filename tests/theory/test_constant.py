@@ -114,6 +114,35 @@ def test_S4_closed_form_against_its_integral(delta, t):
     assert tamsd_sbm_part(delta, t, tau0, D0) == pytest.approx(expected, rel=1e-9)
 
 
+def _xi_by_adaptive_quadrature(delta, t, tau0, tau_v0, D0):
+    """Xi of Eq. (S3) by scipy quad on 4^k-split intervals, one (delta, t) pair at a time."""
+    beta = tau0 / tau_v0
+    f = lambda s, d: 6.0 * D0 * tau_v0 * np.expm1(-beta * np.log1p(d / (s + tau0)))
+    return np.array([f(0.0, d) if d == t else _quad(lambda s: f(s, d), 0.0, t - d, min(tau0, d)) / (t - d)
+                     for d in delta])
+
+
+@pytest.mark.parametrize("params", [P, (1.0, 50.0, 1.0), (500.0, 0.1, 3.0), (1e-2, 1e-2, 1.0)],
+                         ids=["paper", "beta-0.02", "beta-5000", "tiny-tau0"])
+@pytest.mark.parametrize("t", [10.0, 1e3, 1e7])
+def test_xi_gauss_legendre_equals_adaptive_quadrature(params, t):
+    """The vectorised log-panel Gauss-Legendre Xi against adaptive quad, lags 1e-6 t ... t (limit included)."""
+    d = np.concatenate([np.geomspace(1e-6 * t, t, 25), [t * (1 - 1e-9), t]])
+    assert np.asarray(tamsd_xi(d, t, *params)) == pytest.approx(_xi_by_adaptive_quadrature(d, t, *params),
+                                                                rel=1e-12, abs=0.0)
+
+
+def test_log_time_average_known_integral():
+    """(1/T) int_0^T ds / (s + a + d) = ln(1 + T/(a + d)) / T, over scales 1e-8 ... 1e8 of T/a."""
+    from gg_taichi.theory.constant import _log_time_average
+
+    a = 3.0
+    d = np.geomspace(1e-6, 1e6, 40)
+    for T in (1e-8 * a, 1.0, 1e8 * a):
+        got = np.asarray(_log_time_average(d, d + T, lambda s, dd: 1.0 / (s + a + dd), a))
+        assert got == pytest.approx(np.log1p(T / (a + d)) / T, rel=1e-13, abs=0.0)
+
+
 def test_xi_is_negative_and_bounded():
     d = np.geomspace(0.1, 9e4, 7)
     xi = np.asarray(tamsd_xi(d, 1e5, *P))
