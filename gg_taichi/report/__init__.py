@@ -13,13 +13,14 @@ Modules, one concept each:
 * :mod:`.stability`   hard cases: overlaps, momentum, energy, Carnahan-Starling pressure, early stops
 * :mod:`.compare`     SBM datasets against their exact theory; SBM against EDMD on the same scene
 * :mod:`.speed`       study datasets (error against cost) and the benchmark (performance page)
+* :mod:`.forked`      work in forked children while the report goes on (the checks in one, figures in a pool)
 * :mod:`.plotting`    matplotlib for files, PNG encoding, error bars; drawing in forked workers while the checks run
 * :mod:`.figures`     the figures with captions
 * :mod:`.summary`     the scene line, the cost line and a plain sentence per check
 * :mod:`.dispatch`    which checks and figures a dataset gets (imported by no module it dispatches to)
 * :mod:`.page`        the HTML page and its JSON twin
 
-Imports run one way (no cycle; tests/report/test_report_imports.py): common, io, plotting -> the check
+Imports run one way (no cycle; tests/report/test_report_imports.py): common, io, forked, plotting -> the check
 and figure modules -> dispatch -> page.
 """
 

@@ -32,6 +32,7 @@ from .figures import (
     fig_velocity,
     with_findings,
 )
+from .forked import Forked, load_in_memory, may_fork
 from .homogeneity import check_hcs, homogeneity
 from .io import is_study
 from .plotting import Drawing, start
@@ -64,6 +65,23 @@ def edmd_checks(ds, spec, hom=None) -> list[Check]:
                                                   f"{MIN_GAS_PARTICLES}); only the invariants are checked")
                            for c in checks[n_stab:]]
     return checks
+
+
+def hcs_and_checks(ds) -> tuple:
+    """(the HCS monitor, None where the dataset is not an EDMD run; every check of the dataset)."""
+    if not is_study(ds) and scene(ds).model == "edmd":
+        hom = homogeneity(ds, scene(ds))
+        return hom, edmd_checks(ds, scene(ds), hom)
+    return None, run_checks(ds)
+
+
+def start_checks(ds) -> Forked:
+    """:func:`hcs_and_checks` of one dataset in a forked child (where that is safe), started before the figures
+    are (:func:`start_figures` imports matplotlib, which the child need not wait for)."""
+    fork = may_fork()
+    if fork:
+        load_in_memory(ds)  # the child must not read the parent's open netCDF file
+    return Forked(call(hcs_and_checks, ds), fork)
 
 
 def run_checks(ds) -> list[Check]:

@@ -19,9 +19,8 @@ from pathlib import Path
 from ..files import GENERATOR, check_outputs
 from .common import scene
 from .compare import check_sbm_vs_edmd, pairs
-from .dispatch import add_hcs_figure, edmd_checks, run_checks, start_figures
+from .dispatch import add_hcs_figure, start_checks, start_figures
 from .figures import fig_sbm_vs_edmd, with_findings
-from .homogeneity import homogeneity
 from .io import atomic_write, expand_sweeps, is_bench_json, is_study, load, load_bench, sha256, update_index
 from .speed import bench_figures, bench_table
 from .stability import expects_stop
@@ -110,21 +109,24 @@ def _provenance_html(prov, ds) -> str:
 
 
 def _dataset_section(ds, name, path):
-    # the figures need no check (their captions get the checks' findings afterwards): they are drawn in forked
-    # workers while this process measures the HCS monitor (whose figure then joins them), hashes the file (in a
-    # thread: hashlib releases the GIL) and runs the checks
-    edmd = not is_study(ds) and scene(ds).model == "edmd"
-    drawing = start_figures(ds)  # forks before the hashing thread starts
+    # the figures need no check (their captions get the checks' findings afterwards): the HCS monitor and the
+    # checks run in a forked child (started first: its SciPy import overlaps this process's matplotlib import),
+    # the figures in forked workers, the HCS monitor's figure joins them once measured, and this process hashes
+    # the file (in a thread: hashlib releases the GIL)
+    checking = start_checks(ds)
+    drawing = None
     try:
-        hom = homogeneity(ds, scene(ds)) if edmd else None
+        drawing = start_figures(ds)  # forks before the hashing thread starts
+        hom, checks = checking.result()
         add_hcs_figure(drawing, ds, hom)
         with ThreadPoolExecutor(1) as hasher:
             digest = hasher.submit(sha256, path)
-            checks = edmd_checks(ds, scene(ds), hom) if edmd else run_checks(ds)
             figs = with_findings(drawing.result(), checks)
             prov = provenance(ds, path, digest.result())
     except BaseException:
-        drawing.cancel()
+        checking.cancel()
+        if drawing is not None:
+            drawing.cancel()
         raise
     stab = [c for c in checks if c.name in STABILITY]
     phys = [c for c in checks if c.name not in STABILITY]

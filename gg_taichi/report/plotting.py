@@ -9,12 +9,12 @@ import math
 import multiprocessing
 import os
 import re
-import sys
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from ..analysis.resampling import mean_sem
+from .forked import load_in_memory, may_fork
 
 DPI = 100
 
@@ -208,9 +208,6 @@ def errorbar(ax, x, rows, fmt="o", **kw):
     return mean, sem
 
 
-#: variables larger than this stay on disk when the figures are drawn in workers (none of them draws one)
-FIGURE_DATA_MAX_BYTES = 256 << 20
-
 #: the figure calls a forked worker runs (set just before the pool forks; children inherit it)
 _PLAN: list = []
 
@@ -221,9 +218,8 @@ def _draw(i):
 
 def _workers(n_figures: int) -> int:
     """Processes to draw with: matplotlib's drawing is most of a report's time and each figure is independent.
-    Forked workers only where forking is safe: never in a process that runs Taichi (its runtime threads), and
-    not when GG_TAICHI_REPORT_WORKERS=1 or the machine has one core."""
-    if "taichi" in sys.modules or n_figures < 3 or not hasattr(os, "fork"):
+    Forked workers only where :func:`.forked.may_fork` allows, and for 3 figures or more."""
+    if n_figures < 3 or not may_fork():
         return 1
     want = os.environ.get("GG_TAICHI_REPORT_WORKERS")
     return max(1, min(int(want) if want else (os.cpu_count() or 1), n_figures))
@@ -283,12 +279,10 @@ def start(plan, ds=None) -> Drawing:
     n = _workers(len(plan))
     if n == 1:
         return Drawing(plan)
-    if ds is not None:  # the children must not read the parent's open netCDF file: figures' data in memory
-        for var in ds.variables.values():
-            if var.nbytes <= FIGURE_DATA_MAX_BYTES:
-                var.load()  # in place (uniform-grid positions, which no figure draws, stay on disk)
+    load_in_memory(ds)  # the children must not read the parent's open netCDF file
     import matplotlib.pyplot  # noqa: F401 - imported once, here, for every worker (~0.5 s of CPU apiece); each
     # worker's pyplot() then only selects Agg, and this process keeps its backend
+    _mathtext_parser().parse("$x$")  # mathtext's grammar and fonts (~0.1 s a process), once for every worker
     _PLAN = plan
     try:
         pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"))

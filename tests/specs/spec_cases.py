@@ -96,7 +96,15 @@ SBM_FROM_EDMD["sbm"] = {
 
 BASES = {"edmd": EDMD, "visco": VISCO, "sbm": SBM, "from_edmd": SBM_FROM_EDMD}
 
-_DELETE = object()
+class _Delete:
+    """The value that deletes a key in :func:`edit`; its repr is fixed, so that test ids are the same in every
+    process (pytest-xdist's workers must collect the same ids)."""
+
+    def __repr__(self) -> str:
+        return "<delete>"
+
+
+_DELETE = _Delete()
 
 NAN, INF = float("nan"), float("inf")
 

@@ -1,0 +1,87 @@
+"""Work done in forked child processes while the report goes on: where forking is safe (:func:`may_fork`), a
+dataset's checks run in one child (:class:`Forked`) and its figures in a pool (:mod:`.plotting`), each child
+seeing the dataset already read into memory (:func:`load_in_memory`). Results come back by pickle; where
+forking is not safe the same calls run in-process, with the same results.
+
+Why: on 2 cores a report's CPU is about a third imports (numpy, SciPy for the checks, matplotlib for the
+figures) and half drawing. A child forked before matplotlib is imported runs the checks (and their SciPy
+import) while this process imports pyplot, which the figure workers then inherit."""
+
+import multiprocessing
+import os
+import sys
+
+#: variables larger than this stay on disk when work is forked (no check or figure reads one: the
+#: uniform-grid positions of the TAMSD history)
+DATA_IN_MEMORY_MAX_BYTES = 256 << 20
+
+
+def may_fork() -> bool:
+    """Whether children may be forked: never in a process that runs Taichi (its runtime threads), nor where
+    the OS has no fork, the machine has one core, or GG_TAICHI_REPORT_WORKERS=1 asks for one process."""
+    if "taichi" in sys.modules or not hasattr(os, "fork"):
+        return False
+    want = os.environ.get("GG_TAICHI_REPORT_WORKERS")
+    return (int(want) if want else (os.cpu_count() or 1)) > 1
+
+
+def load_in_memory(ds) -> None:
+    """Read ``ds``'s variables (up to :data:`DATA_IN_MEMORY_MAX_BYTES` each) into memory, in place: a forked
+    child must not read through the parent's open netCDF file."""
+    if ds is None:
+        return
+    for var in ds.variables.values():
+        if var.nbytes <= DATA_IN_MEMORY_MAX_BYTES:
+            var.load()
+
+
+def _child(fn, conn) -> None:
+    try:
+        out = ("ok", fn())
+    except BaseException as exc:  # re-raised by the parent
+        out = ("error", exc)
+    conn.send(out)
+    conn.close()
+
+
+class Forked:
+    """``fn()`` computed in a forked child while the caller goes on, its result (or exception) returned by
+    :meth:`result`; computed there, in-process, when ``fork`` is False or the child died without answering.
+    The child is a bare fork (no pool and no thread in this process), so later forks copy no live thread."""
+
+    def __init__(self, fn, fork: bool):
+        self._fn, self._proc, self._conn, self._done = fn, None, None, None
+        if fork:
+            ctx = multiprocessing.get_context("fork")
+            recv, send = ctx.Pipe(duplex=False)
+            self._proc = ctx.Process(target=_child, args=(fn, send), daemon=True)
+            self._proc.start()
+            send.close()
+            self._conn = recv
+
+    def result(self):
+        if self._done is not None:
+            return self._done[0]
+        if self._proc is None:
+            self._done = (self._fn(),)
+            return self._done[0]
+        try:
+            status, value = self._conn.recv()
+        except EOFError:  # the child was killed or could not pickle its answer: the same call, here
+            status, value = "ok", self._fn()
+        finally:
+            self._conn.close()
+            self._proc.join()
+            self._proc = None
+        if status == "error":
+            raise value
+        self._done = (value,)
+        return value
+
+    def cancel(self) -> None:
+        """Stop the child (the caller failed before asking for the result)."""
+        if self._proc is not None:
+            self._proc.kill()
+            self._proc.join()
+            self._conn.close()
+            self._proc = None
