@@ -34,7 +34,7 @@ from ..theory import (
 from .checks import visco_crossover_lag
 from .common import finite_times, is_elastic, scene
 from .homogeneity import THRESHOLD
-from .plotting import errorbar, new_figure, png, pyplot
+from .plotting import errorbar, new_figure, png
 from .summary import reading
 
 
@@ -79,12 +79,11 @@ def _residual_text(t, rel, err, law_name) -> str:
 
 
 def fig_temperature(ds, spec, kp, vp):
-    plt = pyplot()
     k = finite_times(ds) + 1
     t = ds.time.values[1:k]
     T = ds.temperature.values[:, 1:k]
     T0 = spec.initial.temperature
-    fig, (a, b) = plt.subplots(2, 1, figsize=(6.4, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
+    fig, (a, b) = new_figure(2, 1, figsize=(6.4, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
     Tm, Te = errorbar(a, t, T, label="EDMD (bars: 1 SE over replicas)")
     law = None
     if kp is not None:
@@ -271,7 +270,9 @@ def fig3_bottom(ds, spec, vp):
 def fig_s1(ds, spec, kp, vp):
     fig, ax = new_figure(figsize=(6.6, 4.6))
     lags, lengths = ds.lag.values, ds.length.values
-    colors = pyplot().rcParams["axes.prop_cycle"].by_key()["color"]
+    from matplotlib import rcParams
+
+    colors = rcParams["axes.prop_cycle"].by_key()["color"]
     for n, i in enumerate(sorted({len(lengths) - 1, len(lengths) // 2, (3 * len(lengths)) // 4})):
         t_len = float(lengths[i])
         y, e = ds.tamsd.values[i], ds.tamsd_sem.values[i]

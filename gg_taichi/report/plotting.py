@@ -20,8 +20,8 @@ DPI = 100
 
 
 def pyplot():
-    """pyplot on the Agg backend, imported on first use: a report of a bench JSON or a test that draws
-    nothing does not pay for matplotlib, and a user's own backend is not switched at import."""
+    """pyplot on the Agg backend, imported on first use (the report itself draws without it:
+    :func:`new_figure`); a user's own backend is not switched at import."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -30,8 +30,25 @@ def pyplot():
     return plt
 
 
-def new_figure(*args, **kwargs):
-    return pyplot().subplots(*args, **kwargs)
+def _import_matplotlib() -> None:
+    """What drawing a figure needs, without pyplot (its figure manager and the style library it reads at import,
+    ~0.1-0.2 s): matplotlib loads on first use, so a report of a bench JSON or a test that draws nothing does
+    not pay for it."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+    import matplotlib.image  # noqa: F401
+
+
+def new_figure(*args, figsize=None, **kwargs):
+    """``(figure, axes)`` like ``pyplot.subplots``, on an Agg canvas of its own: no pyplot, no figure manager
+    (nothing to close), and the user's backend is never switched."""
+    _import_matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(*args, **kwargs)
 
 
 def _theory_on_top(fig) -> None:
@@ -188,7 +205,7 @@ def png(fig) -> str:
     top, bottom, left, right = box
     buf = io.BytesIO()
     image.imsave(buf, rgba[top:bottom, left:right], format="png", dpi=DPI)
-    pyplot().close(fig)
+    _close(fig)
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
@@ -196,8 +213,17 @@ def _saved_tight(fig) -> str:
     """matplotlib's own tight PNG (two drawings)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
-    pyplot().close(fig)
+    _close(fig)
     return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _close(fig) -> None:
+    """Let pyplot forget a figure it made (one of :func:`new_figure`'s has no manager: nothing to do)."""
+    import sys
+
+    plt = sys.modules.get("matplotlib.pyplot")
+    if plt is not None:
+        plt.close(fig)  # a figure pyplot does not manage is left as it is
 
 
 def errorbar(ax, x, rows, fmt="o", **kw):
@@ -280,8 +306,7 @@ def start(plan, ds=None) -> Drawing:
     if n == 1:
         return Drawing(plan)
     load_in_memory(ds)  # the children must not read the parent's open netCDF file
-    import matplotlib.pyplot  # noqa: F401 - imported once, here, for every worker (~0.5 s of CPU apiece); each
-    # worker's pyplot() then only selects Agg, and this process keeps its backend
+    _import_matplotlib()  # once, here, for every worker (~0.5-1 s of CPU apiece)
     _mathtext_parser().parse("$x$")  # mathtext's grammar and fonts (~0.1 s a process), once for every worker
     _PLAN = plan
     try:

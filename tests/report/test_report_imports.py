@@ -77,6 +77,13 @@ def test_a_report_of_a_constant_eps_dataset_imports_no_scipy_integrate(tmp_path)
     assert out.split() == ["0", "False"], out
 
 
+def test_a_report_draws_without_pyplot(tmp_path):
+    """The figures are drawn on Agg canvases of their own (plotting.new_figure): pyplot, its figure manager and
+    the style library it reads at import (~0.1-0.2 s) must not load, and the user's backend is never switched."""
+    out = _report_in_a_fresh_interpreter(tmp_path, "'matplotlib.pyplot' in sys.modules, 'matplotlib' in sys.modules")
+    assert out.split() == ["0", "False", "True"], out
+
+
 def _report_in_a_fresh_interpreter(tmp_path, printed: str) -> str:
     """stdout of ``print(rc, <printed>)`` after ``gg-taichi report`` of a synthetic Haff dataset, in a new
     interpreter (so that no module of this test process counts)."""
