@@ -1,18 +1,40 @@
 """The engine's collisions equal an independent brute-force reference, in windows.
 
 Hard-sphere dynamics is chaotic, so two codes are compared over windows of 100
-collisions started from the same state, repeated along a 1e4-collision run.
+collisions started from the same state, repeated along a 1e4-collision run.  The reference
+keeps its pairs' predictions between collisions (~5x faster than searching all pairs every
+time); ``test_reference_forms_agree`` holds it to the search of all pairs.
 """
 
 import numpy as np
 import pytest
 
 from gg_taichi.engine import Box, ConstantRestitution, ViscoelasticRestitution, pool
-from reference_edmd import next_collisions
+from reference_edmd import next_collisions, next_collisions_brute
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
 
 WINDOW = 100
+
+
+def _same_collisions(w, log, ref, v_tol):
+    """The engine's log of window w against the reference's collisions, all at once: the pairs,
+    the times to 1e-9 (relative), the velocities after each collision to v_tol."""
+    ei, ej = np.asarray(log["i"], dtype=int), np.asarray(log["j"], dtype=int)
+    ri, rj = np.array([r[1] for r in ref]), np.array([r[2] for r in ref])
+    bad = np.flatnonzero((np.minimum(ei, ej) != ri) | (np.maximum(ei, ej) != rj))
+    if bad.size:
+        k = bad[0]
+        raise AssertionError(f"window {w} collision {k}: engine {tuple(sorted((ei[k], ej[k])))} != "
+                             f"reference {(ri[k], rj[k])}")
+    tr = np.array([r[0] for r in ref])
+    bad = np.flatnonzero(~(np.abs(np.asarray(log["t"]) - tr) <= np.maximum(1e-9 * np.abs(tr), 1e-12)))
+    assert not bad.size, (w, bad[0], log["t"][bad[0]], tr[bad[0]])
+    swap = (ei != ri)[:, None]  # the engine's i is the reference's j
+    ve_i = np.where(swap, log["v_j"], log["v_i"])
+    ve_j = np.where(swap, log["v_i"], log["v_j"])
+    np.testing.assert_allclose(ve_i, np.array([r[3] for r in ref]), rtol=0, atol=v_tol, err_msg=f"window {w}")
+    np.testing.assert_allclose(ve_j, np.array([r[4] for r in ref]), rtol=0, atol=v_tol, err_msg=f"window {w}")
 
 
 def _windows(box, law, n_windows, seed, window=WINDOW, temperature=1.0):
@@ -32,13 +54,7 @@ def _windows(box, law, n_windows, seed, window=WINDOW, temperature=1.0):
         eng.advance(horizon * (1 + 1e-9))  # the time tolerance below
         log = eng.event_log()[0]
         assert len(log["t"]) == len(ref) == window, (w, len(log["t"]))
-        for k, (tr, i, j, vi, vj) in enumerate(ref):
-            a, b = sorted((int(log["i"][k]), int(log["j"][k])))
-            assert (a, b) == (i, j), f"window {w} collision {k}: engine {(a, b)} != reference {(i, j)}"
-            assert log["t"][k] == pytest.approx(tr, rel=1e-9), (w, k)
-            ve_i, ve_j = (log["v_i"][k], log["v_j"][k]) if log["i"][k] == i else (log["v_j"][k], log["v_i"][k])
-            np.testing.assert_allclose(ve_i, vi, rtol=0, atol=v_tol)
-            np.testing.assert_allclose(ve_j, vj, rtol=0, atol=v_tol)
+        _same_collisions(w, log, ref, v_tol)
         compared += 1
         t = float(log["t"][-1])
         # move on along the run before the next window
@@ -81,6 +97,34 @@ def test_windows_small_boxes(box):
     """
     window = 2 * box.n_particles
     assert _windows(box, ConstantRestitution(0.9), n_windows=30, seed=3, window=window) == 30
+
+
+def _random_state(n, L, seed):
+    """n non-overlapping unit spheres in a periodic box of side L, zero-momentum Gaussian velocities."""
+    g = np.random.default_rng(seed)
+    x = []
+    while len(x) < n:
+        c = g.uniform(0.0, L, 3)
+        if all(np.linalg.norm((c - y) - L * np.round((c - y) / L)) > 2.0 for y in x):
+            x.append(c)
+    v = g.standard_normal((n, 3))
+    return np.array(x), v - v.mean(0)
+
+
+@pytest.mark.parametrize("n, L, window", [(64, 16.0, 100), (8, 5.9, 16), (2, 3.9, 4), (4, 16.0, 6)])
+def test_reference_forms_agree(n, L, window):
+    """The reference that keeps its pairs' predictions gives the collisions of the one that
+    searches all pairs at every collision (same pairs; times and velocities within the windows'
+    tolerances), in dense boxes and in a dilute one (4 spheres in L = 16: pairs fly past many
+    images between collisions, so predictions go stale and are searched again; a horizon of 2 L
+    instead of 1.5 L - sigma fails here).  The windows above compare the engine with the fast form."""
+    law = ConstantRestitution(0.9)
+    x, v = _random_state(n, L, seed=n)
+    fast = next_collisions(x, v, L, 1.0, law, 2.0, window)
+    brute = next_collisions_brute(x, v, L, 1.0, law, 2.0, window)
+    assert [r[1:3] for r in fast] == [r[1:3] for r in brute]
+    np.testing.assert_allclose([r[0] for r in fast], [r[0] for r in brute], rtol=1e-9)
+    np.testing.assert_allclose([r[3:] for r in fast], [r[3:] for r in brute], rtol=0, atol=1e-8)
 
 
 def test_reference_detects_a_wrong_law():
