@@ -2,10 +2,13 @@
 
 Each spec is run as a user would run it (f64 in this process through the harness,
 f32 through the CLI in a child process, since a process has one Taichi
-precision) and its dataset is judged by the report's stability checks: no check
-may fail, and the checks each case exists for must pass.
+precision: every f32 spec in one ``gg-taichi run a.yaml b.yaml`` call, as
+``make hard-cases`` runs them, which gives each the bits of a run of its own) and
+its dataset is judged by the report's stability checks: no check may fail, and
+the checks each case exists for must pass.
 """
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -42,24 +45,39 @@ def test_every_hard_case_spec_has_an_outcome():
     assert {p.stem for p in HARD.glob("*.yaml")} == set(OUTCOMES)
 
 
-def run_case(name, tmp_path):
-    path = HARD / f"{name}.yaml"
+def _precision(name):
+    return specs.load_spec(HARD / f"{name}.yaml").backend.precision
+
+
+@pytest.fixture(scope="module")
+def f32_runs(tmp_path_factory):
+    """Every f32 case through one CLI call (one child process, one compile of the scene they share):
+    name -> (its exit code, the call's stderr, its dataset)."""
+    names = [n for n in sorted(OUTCOMES) if _precision(n) == "f32"]
+    out_dir = tmp_path_factory.mktemp("f32")
+    proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "run", *(str(HARD / f"{n}.yaml") for n in names),
+                           "--out-dir", str(out_dir), "--no-progress"], capture_output=True, text=True, timeout=900)
+    codes = dict.fromkeys(names, proc.returncode)
+    if proc.returncode and len(names) > 1:  # the CLI's last line then names each spec's exit code
+        codes = {n: int(c) for n, c in re.findall(r"([\w.-]+): exit (\d+)", proc.stderr.strip().splitlines()[-1])}
+        assert set(codes) == set(names), proc.stderr[-3000:]
+    return {n: (codes[n], proc.stderr, out_dir / f"{n}.nc") for n in names}
+
+
+def run_case(name, tmp_path, request):
+    if _precision(name) == "f32":
+        return request.getfixturevalue("f32_runs")[name]
     out = tmp_path / f"{name}.nc"
-    spec = specs.load_spec(path)
-    if spec.backend.precision == "f32":
-        proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "run", str(path), "-o", str(out),
-                               "--no-progress"], capture_output=True, text=True, timeout=600)
-        return proc.returncode, proc.stderr, out
     try:
-        harness.run_spec(spec, out, progress=False, log=lambda m: None)
+        harness.run_spec(specs.load_spec(HARD / f"{name}.yaml"), out, progress=False, log=lambda m: None)
         return 0, "", out
     except harness.RunStopped as exc:
         return 3, str(exc), out
 
 
 @pytest.mark.parametrize("name", sorted(OUTCOMES))
-def test_hard_case(name, tmp_path):
-    code, message, out = run_case(name, tmp_path)
+def test_hard_case(name, tmp_path, request):
+    code, message, out = run_case(name, tmp_path, request)
     want_code, must_pass = OUTCOMES[name]
     assert code == want_code, message
     if code == 3:  # one line that names the remedy; every sample so far kept
