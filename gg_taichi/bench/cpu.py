@@ -13,7 +13,7 @@ and 2 threads.  SBM (issue 17): 10^6 walkers, exact and Euler steps on 2 threads
 exact kernel on 1 thread interleaved with the plain NumPy update (:func:`numpy_exact_steps`)
 on 1 thread, the baseline a user would write.  Start-up (issue 19): the wall time of a whole
 ``gg-taichi run`` of a tiny spec (:data:`STARTUP_SPEC`) in a subprocess, cold (an empty offline
-cache, a fresh one per run) and warm (a cache filled by one untimed run): what every run pays
+cache, a fresh one per run) and warm (the cache the first cold run filled): what every run pays
 before its physics (imports, ``ti.init``, Taichi's AST transform and LLVM compile or cache load).
 """
 
@@ -113,7 +113,7 @@ def _startup_run(spec_path: Path, out_path: Path, cache_dir: str) -> dict:
 
 def measure_startup(repeats: int) -> dict:
     """Wall time of ``gg-taichi run`` of :data:`STARTUP_SPEC`: ``repeats`` cold runs, each with a
-    fresh empty offline cache, then ``repeats`` warm runs on a cache filled by one untimed run;
+    fresh empty offline cache, then ``repeats`` warm runs on the cache the first cold run filled;
     medians with min-max, the CPU model and the load average."""
     with tempfile.TemporaryDirectory(prefix="gg-taichi-startup-") as tmp:
         tmp = Path(tmp)
@@ -124,9 +124,11 @@ def measure_startup(repeats: int) -> dict:
             cache = tmp / f"cache-cold-{k}"
             cache.mkdir()
             cold.append(_startup_run(spec, tmp / "cold.nc", str(cache)))
-        warm_cache = tmp / "cache-warm"
-        warm_cache.mkdir()
-        _startup_run(spec, tmp / "warm.nc", str(warm_cache))  # fills the cache, untimed
+        # the first cold run filled its cache: the warm runs use it (no extra untimed run)
+        warm_cache = tmp / "cache-cold-0"
+        if not cold:
+            warm_cache.mkdir()
+            _startup_run(spec, tmp / "warm.nc", str(warm_cache))  # fills the cache, untimed
         warm = [_startup_run(spec, tmp / "warm.nc", str(warm_cache)) for _ in range(repeats)]
     collisions = {r["collisions"] for r in cold + warm}
     if len(collisions) != 1:  # same spec and seed: the same bits, cold or warm
