@@ -34,9 +34,11 @@ def z(measured, expected, samples):
 
 @pytest.mark.slow
 def test_msd_and_velocity_correlation_against_theory():
-    """M = 1e5 walkers, ultraslow law: <R^2>, <v^2> and <v(t1) v(t2)> within 4 sigma."""
+    """M = 1e5 walkers, ultraslow law: <R^2>, <v^2> and <v(t1) v(t2)> within 4 sigma, over ~440
+    exact steps growing from 0.05 by 1 % a step (8000 uniform ones cost 30 s for the same pulls: the
+    walkers' count sets the power; tau0 26 for 25 fails at 28 sigma, tau_v0 2.1 for 2 at 18)."""
     times = np.array([0.5, 5.0, 20.0, 100.0, 400.0])
-    x, v = simulate(ULTRA, times, 100_000)
+    x, v = simulate(ULTRA, times, 100_000, growth=1.01)
     for k, t in enumerate(times):
         r2 = (x[k] ** 2).sum(-1)
         assert abs(z(r2.mean(), sbm_msd(t, 25.0, 2.0, 2.0), r2)) < 4, t
