@@ -207,14 +207,15 @@ def main(arch, precision, out_path, only=None):
         res["deterministic"] = bool(np.array_equal(runs[0], runs[1]))
 
         res.setdefault('section_s', []).append(time.perf_counter() - t_start)
-        # 6. the SBM's exact MSD (ultraslow law), 10^4 walkers x 2 replicas
+        # 6. the SBM's exact MSD (ultraslow law), 10^4 walkers x 2 replicas; exact steps growing 1 % a step
+        # from 0.05 (~300, not 2000 uniform ones: 8.8 s -> 2.5 s on lavapipe, the walkers set the power)
         law = SbmLaw(D0=2.0, tau0=25.0, tau_v0=2.0, alpha=0.0)
         m = SBM(2, 10_000, "exact")
         m.start(law, 1)
         t_prev, msd = 0.0, []
         t_sbm = [0.5, 5.0, 20.0, 100.0]
         for t in t_sbm:
-            e = step_schedule(t_prev, t, 0.05)
+            e = step_schedule(t_prev, t, 0.05, 1.01)
             m.run(step_constants(law, e[:-1], e[1:], "exact"))
             r2 = (m.positions() ** 2).sum(-1).ravel()
             msd.append([float(r2.mean()), float(r2.std() / np.sqrt(r2.size))])
