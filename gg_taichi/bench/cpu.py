@@ -124,11 +124,7 @@ def measure_startup(repeats: int) -> dict:
             cache = tmp / f"cache-cold-{k}"
             cache.mkdir()
             cold.append(_startup_run(spec, tmp / "cold.nc", str(cache)))
-        # the first cold run filled its cache: the warm runs use it (no extra untimed run)
-        warm_cache = tmp / "cache-cold-0"
-        if not cold:
-            warm_cache.mkdir()
-            _startup_run(spec, tmp / "warm.nc", str(warm_cache))  # fills the cache, untimed
+        warm_cache = tmp / "cache-cold-0"  # the first cold run filled it (repeats >= 1: the CLI's rule)
         warm = [_startup_run(spec, tmp / "warm.nc", str(warm_cache)) for _ in range(repeats)]
     collisions = {r["collisions"] for r in cold + warm}
     if len(collisions) != 1:  # same spec and seed: the same bits, cold or warm

@@ -69,9 +69,10 @@ def edmd_checks(ds, spec, hom=None) -> list[Check]:
 
 def hcs_and_checks(ds) -> tuple:
     """(the HCS monitor, None where the dataset is not an EDMD run; every check of the dataset)."""
-    if not is_study(ds) and scene(ds).model == "edmd":
-        hom = homogeneity(ds, scene(ds))
-        return hom, edmd_checks(ds, scene(ds), hom)
+    spec = None if is_study(ds) else scene(ds)
+    if spec is not None and spec.model == "edmd":
+        hom = homogeneity(ds, spec)
+        return hom, edmd_checks(ds, spec, hom)
     return None, run_checks(ds)
 
 

@@ -16,13 +16,18 @@ import sys
 DATA_IN_MEMORY_MAX_BYTES = 256 << 20
 
 
-def may_fork() -> bool:
-    """Whether children may be forked: never in a process that runs Taichi (its runtime threads), nor where
-    the OS has no fork, the machine has one core, or GG_TAICHI_REPORT_WORKERS=1 asks for one process."""
+def processes() -> int:
+    """How many processes a report may work in: 1 (no fork) in a process that runs Taichi (its runtime
+    threads) or where the OS has no fork; else GG_TAICHI_REPORT_WORKERS, or the machine's cores."""
     if "taichi" in sys.modules or not hasattr(os, "fork"):
-        return False
+        return 1
     want = os.environ.get("GG_TAICHI_REPORT_WORKERS")
-    return (int(want) if want else (os.cpu_count() or 1)) > 1
+    return max(1, int(want) if want else (os.cpu_count() or 1))
+
+
+def may_fork() -> bool:
+    """Whether children may be forked (:func:`processes` > 1)."""
+    return processes() > 1
 
 
 def load_in_memory(ds) -> None:

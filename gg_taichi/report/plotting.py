@@ -7,14 +7,14 @@ import functools
 import io
 import math
 import multiprocessing
-import os
 import re
+import sys
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from ..analysis.resampling import mean_sem
-from .forked import load_in_memory, may_fork
+from .forked import load_in_memory, processes
 
 DPI = 100
 
@@ -219,8 +219,6 @@ def _saved_tight(fig) -> str:
 
 def _close(fig) -> None:
     """Let pyplot forget a figure it made (one of :func:`new_figure`'s has no manager: nothing to do)."""
-    import sys
-
     plt = sys.modules.get("matplotlib.pyplot")
     if plt is not None:
         plt.close(fig)  # a figure pyplot does not manage is left as it is
@@ -244,11 +242,8 @@ def _draw(i):
 
 def _workers(n_figures: int) -> int:
     """Processes to draw with: matplotlib's drawing is most of a report's time and each figure is independent.
-    Forked workers only where :func:`.forked.may_fork` allows, and for 3 figures or more."""
-    if n_figures < 3 or not may_fork():
-        return 1
-    want = os.environ.get("GG_TAICHI_REPORT_WORKERS")
-    return max(1, min(int(want) if want else (os.cpu_count() or 1), n_figures))
+    Forked workers, as many as :func:`.forked.processes` allows, and only for 3 figures or more."""
+    return 1 if n_figures < 3 else min(processes(), n_figures)
 
 
 class Drawing:
