@@ -80,13 +80,16 @@ def test_a_report_of_a_constant_eps_dataset_imports_no_scipy_integrate(tmp_path)
 def test_a_report_draws_without_pyplot(tmp_path):
     """The figures are drawn on Agg canvases of their own (plotting.new_figure): pyplot, its figure manager and
     the style library it reads at import (~0.1-0.2 s) must not load, and the user's backend is never switched."""
-    out = _report_in_a_fresh_interpreter(tmp_path, "'matplotlib.pyplot' in sys.modules, 'matplotlib' in sys.modules")
-    assert out.split() == ["0", "False", "True"], out
+    for workers in ("1", "2"):  # one process draws every figure itself; or forked workers draw them
+        out = _report_in_a_fresh_interpreter(tmp_path, "'matplotlib.pyplot' in sys.modules, 'matplotlib' in sys.modules",
+                                             GG_TAICHI_REPORT_WORKERS=workers)
+        assert out.split() == ["0", "False", "True"], (workers, out)
 
 
-def _report_in_a_fresh_interpreter(tmp_path, printed: str) -> str:
+def _report_in_a_fresh_interpreter(tmp_path, printed: str, **env) -> str:
     """stdout of ``print(rc, <printed>)`` after ``gg-taichi report`` of a synthetic Haff dataset, in a new
-    interpreter (so that no module of this test process counts)."""
+    interpreter (so that no module of this test process counts); ``env``: variables set for it."""
+    import os
     import subprocess
     import sys
 
@@ -98,6 +101,7 @@ def _report_in_a_fresh_interpreter(tmp_path, printed: str) -> str:
     code = ("import sys; from gg_taichi import cli; "
             f"rc = cli.main(['report', {str(path)!r}, '-o', {str(tmp_path / 'r.html')!r}]); "
             f"print(rc, {printed})")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, **env))
     assert p.returncode == 0, p.stderr
     return p.stdout
