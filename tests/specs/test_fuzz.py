@@ -341,7 +341,10 @@ def _required(data):
         req += scene(())
     else:
         sbm = data["sbm"]
-        req += [("sbm",), ("sbm", "n_particles"), ("sbm", "law"), ("sbm", "dt")]
+        req += [("sbm",), ("sbm", "n_particles"), ("sbm", "law")]
+        # dt is optional for the exact integrator (one step per output interval), unless dt_growth grows it
+        if sbm.get("integrator", "exact") != "exact" or sbm.get("dt_growth", 1.0) != 1.0:
+            req += [("sbm", "dt")]
         if sbm["law"] == "from_edmd":
             req += [("sbm", "edmd")] + scene(("sbm", "edmd"))
         else:
