@@ -133,17 +133,24 @@ def test_normal_diffusion_limit_alpha_1():
 
 
 # ------------------------------------------------------------------ TAMSD
-@pytest.mark.slow
 def test_tamsd_against_brute_force_triple_integral():
+    """Eq. (3)'s TAMSD as the triple integral of the correlator, by Gauss-Legendre in each variable:
+    (6/(t-d)) int_0^{t-d} ds int_s^{s+d} dt1 <v^2>(t1) int_{t1}^{s+d} dt2 exp(-[Lambda(t2) - Lambda(t1)])
+    with Lambda(t2) - Lambda(t1) = int_{t1}^{t2} du / tau_v(u) (the correlator's product form, so <v^2> -- a
+    quadrature a point for alpha != 0 -- is needed at the (s, t1) nodes only). Every integrand is smooth
+    (t1 <= t2), so 16 nodes a variable reach ~1e-13; sbm_tamsd takes an ODE and a double quadrature."""
     d, t = 2.0, 8.0
-    c = lambda t1, t2: sbm_velocity_correlation(t1, t2, *SMALL, alpha=1 / 6)
-
-    def increment(s):  # 6 int_s^{s+d} dt2 int_s^{t2} dt1 C
-        return 6 * dblquad(c, s, s + d, lambda x: s, lambda x: x, epsrel=1e-7)
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", integrate.IntegrationWarning)
-        expected = integrate.quad(increment, 0.0, t - d, epsrel=1e-6)[0] / (t - d)
+    x, w = np.polynomial.legendre.leggauss(16)
+    x, w = (x + 1) / 2, w / 2  # on [0, 1]
+    s = (t - d) * x  # (s,)
+    t1 = s[:, None] + d * x[None, :]  # (s, t1)
+    v2 = sbm_velocity_variance(t1, *SMALL, alpha=1 / 6)
+    t2 = t1[..., None] + (s[:, None, None] + d - t1[..., None]) * x  # (s, t1, t2)
+    u = t1[..., None, None] + (t2 - t1[..., None])[..., None] * x  # (s, t1, t2, u)
+    log_decay = (t2 - t1[..., None]) * ((1.0 / sbm_tau_v(u, SMALL[0], SMALL[1], alpha=1 / 6)) @ w)
+    decay = np.exp(-log_decay)
+    inner = (s[:, None] + d - t1) * (decay @ w)  # int_{t1}^{s+d} dt2
+    expected = 6 * (t - d) * d * (w @ ((v2 * inner) @ w)) / (t - d)
     assert sbm_tamsd(d, t, *SMALL, alpha=1 / 6) == pytest.approx(expected, rel=1e-6)
 
 
