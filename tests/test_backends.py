@@ -13,13 +13,14 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
+import background
 
 HERE = Path(__file__).resolve().parent
 CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
@@ -50,24 +51,33 @@ def gpu_backends():
     return [b for b in backends() if b != "cpu"]
 
 
+def _checks_job(arch: str, precision: str) -> background.Job:
+    """backend_checks.py for (arch, precision) in its own process (one backend per process), its JSON in the
+    job's folder. The CPU only provides the reference the GPU is compared with: its own checks (reference
+    windows, invariants, determinism, the SBM) run in-process in tests/engine and tests/test_sbm_model.py."""
+    only = ["reference"] if arch == "cpu" else []
+    return background.argv(sys.executable, str(HERE / "backend_checks.py"), arch, precision, "{dir}/results.json",
+                           *only, env={"PYTHONPATH": str(HERE.parent)})
+
+
+#: every (backend, precision)'s checks, run beside the other tests (tests/background.py)
+JOBS = {f"backend-{arch}-{precision}": _checks_job(arch, precision) for arch in backends() for precision in PRECISIONS}
+
+pytestmark = [pytest.mark.slow,  # engine runs, subprocesses or a browser: make test-fast leaves them out
+              pytest.mark.background(*JOBS)]
+
+
 @lru_cache(maxsize=None)
 def results(arch: str, precision: str) -> dict:
     """Every check of backend_checks.py for (arch, precision), run once per session."""
     if arch == "vulkan" and not vulkan_present():
         pytest.fail("no Vulkan device: CI runs the tests on Vulkan too; install mesa-vulkan-drivers "
                     "(lavapipe) or a GPU driver", pytrace=False)
-    out = Path(os.environ.get("TMPDIR", "/tmp")) / f"gg_taichi-backend-{os.getpid()}-{arch}-{precision}.json"
-    # the CPU only provides the reference the GPU is compared with: its own checks (reference windows,
-    # invariants, determinism, the SBM) run in-process in tests/engine and tests/test_sbm_model.py
-    only = ["reference"] if arch == "cpu" else []
-    proc = subprocess.run([sys.executable, str(HERE / "backend_checks.py"), arch, precision, str(out), *only],
-                          capture_output=True, text=True, timeout=900,
-                          env={**os.environ, "PYTHONPATH": str(HERE.parent)})
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    try:
-        return json.loads(out.read_text())
-    finally:
-        out.unlink(missing_ok=True)
+    name = f"backend-{arch}-{precision}"
+    with tempfile.TemporaryDirectory(prefix=f"gg_taichi-{name}-") as here:  # used only if no runner has the job
+        done = background.result(name, JOBS[name], Path(here))
+        assert done.returncode == 0, done.stderr[-3000:]
+        return json.loads((done.folder / "results.json").read_text())
 
 
 @pytest.fixture(params=backends())

@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+import background
 from cli_spec import GOOD
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
@@ -178,35 +179,45 @@ def test_interrupted_sweep_keeps_finished_points_and_no_temporary(tmp_path, monk
         "tiny--restitution.value=0.5.nc", "tiny--restitution.value=0.9.nc"]
 
 
+#: `run A B C D --out-dir`: a stopped spec (exit 3) first, then the good spec, another eps of its scene, and f32
+SEVERAL = {
+    "stop.yaml": GOOD.replace("name: tiny", "name: stops").replace("t_end: 5.0", "t_end: 1.0e4")
+    .replace("value: 0.9", "value: 1.0")  # elastic: ~1.5 events per particle per unit time, forever
+    + "engine: {max_events_per_particle_per_time: 0.5}\n",
+    "good.yaml": GOOD,
+    "other.yaml": GOOD.replace("name: tiny", "name: tiny-eps").replace("value: 0.9", "value: 0.7"),  # one engine
+    "f32.yaml": GOOD.replace("name: tiny", "name: tiny-f32").replace("{arch: cpu}", "{arch: cpu, precision: f32}"),
+}
+_CLI = (sys.executable, "-m", "gg_taichi.cli")
+#: the runs these tests compare, run beside the other tests (tests/background.py)
+JOBS = {"run-several": background.argv(*_CLI, "run", *(f"{{dir}}/{n}" for n in SEVERAL), "--out-dir", "{dir}/many",
+                                       "--no-progress", files=SEVERAL),
+        "run-alone": background.argv(*_CLI, "run", "{dir}/good.yaml", "-o", "{dir}/alone.nc", "--no-progress",
+                                     files={"good.yaml": GOOD})}
+
+
+@pytest.mark.background("run-several", "run-alone")
 def test_several_specs_run_in_one_process_with_the_bits_of_separate_runs(tmp_path):
     """`run A B C --out-dir D`: a stopped spec (exit 3) does not stop the next, another precision restarts
     Taichi, and each dataset has the bits of its spec run alone (issue 19: kernels compiled once per scene)."""
     import netCDF4
     import numpy as np
 
-    stop = write(tmp_path, GOOD.replace("name: tiny", "name: stops").replace("t_end: 5.0", "t_end: 1.0e4")
-                 .replace("value: 0.9", "value: 1.0")  # elastic: ~1.5 events per particle per unit time, forever
-                 + "engine: {max_events_per_particle_per_time: 0.5}\n", "stop.yaml")
-    good = write(tmp_path, GOOD, "good.yaml")
-    other = write(tmp_path, GOOD.replace("name: tiny", "name: tiny-eps")
-                  .replace("value: 0.9", "value: 0.7"), "other.yaml")  # the same scene: one engine
-    f32 = write(tmp_path, GOOD.replace("name: tiny", "name: tiny-f32")
-                .replace("{arch: cpu}", "{arch: cpu, precision: f32}"), "f32.yaml")
-    out = tmp_path / "many"
-    proc = cli("run", str(stop), str(good), str(other), str(f32), "--out-dir", str(out), "--no-progress")
+    proc = background.result("run-several", JOBS["run-several"], tmp_path / "several")
+    out = proc.folder / "many"
     assert proc.returncode == 3, proc.stderr
     assert "Traceback" not in proc.stderr and "stops: exit 3" in proc.stderr
     assert sorted(p.name for p in out.iterdir()) == ["stops.nc", "tiny-eps.nc", "tiny-f32.nc", "tiny.nc"]
-    alone = cli("run", str(good), "-o", str(tmp_path / "alone.nc"), "--no-progress")
+    alone = background.result("run-alone", JOBS["run-alone"], tmp_path / "alone")
     assert alone.returncode == 0, alone.stderr
-    with netCDF4.Dataset(out / "tiny.nc") as a, netCDF4.Dataset(tmp_path / "alone.nc") as b:
+    with netCDF4.Dataset(out / "tiny.nc") as a, netCDF4.Dataset(alone.folder / "alone.nc") as b:
         assert set(a.variables) == set(b.variables)
         for v in a.variables:
             assert np.array_equal(a[v][:], b[v][:]), v
     with netCDF4.Dataset(out / "stops.nc") as s, netCDF4.Dataset(out / "tiny-f32.nc") as f, \
             netCDF4.Dataset(out / "tiny-eps.nc") as e:
         assert s.getncattr("complete") == "false" and f.getncattr("precision") == "f32"
-        assert not np.array_equal(e["temperature"][:], b_temperature(tmp_path / "alone.nc"))
+        assert not np.array_equal(e["temperature"][:], b_temperature(alone.folder / "alone.nc"))
 
 
 def b_temperature(path):

@@ -9,12 +9,12 @@ the checks each case exists for must pass.
 """
 
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+import background
 from gg_taichi import harness, report, specs
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
@@ -49,19 +49,23 @@ def _precision(name):
     return specs.load_spec(HARD / f"{name}.yaml").backend.precision
 
 
+#: every f32 case through one CLI call (one child process, one compile of the scene they share), run beside
+#: the other tests (tests/background.py)
+F32 = [n for n in sorted(OUTCOMES) if _precision(n) == "f32"]
+JOBS = {"hard-cases-f32": background.argv(sys.executable, "-m", "gg_taichi.cli", "run",
+                                          *(str(HARD / f"{n}.yaml") for n in F32),
+                                          "--out-dir", "{dir}/f32", "--no-progress")}
+
+
 @pytest.fixture(scope="module")
 def f32_runs(tmp_path_factory):
-    """Every f32 case through one CLI call (one child process, one compile of the scene they share):
-    name -> (its exit code, the call's stderr, its dataset)."""
-    names = [n for n in sorted(OUTCOMES) if _precision(n) == "f32"]
-    out_dir = tmp_path_factory.mktemp("f32")
-    proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "run", *(str(HARD / f"{n}.yaml") for n in names),
-                           "--out-dir", str(out_dir), "--no-progress"], capture_output=True, text=True, timeout=900)
-    codes = dict.fromkeys(names, proc.returncode)
-    if proc.returncode and len(names) > 1:  # the CLI's last line then names each spec's exit code
+    """name -> (its exit code, the call's stderr, its dataset) of the f32 cases' one CLI call."""
+    proc = background.result("hard-cases-f32", JOBS["hard-cases-f32"], tmp_path_factory.mktemp("f32"))
+    codes = dict.fromkeys(F32, proc.returncode)
+    if proc.returncode and len(F32) > 1:  # the CLI's last line then names each spec's exit code
         codes = {n: int(c) for n, c in re.findall(r"([\w.-]+): exit (\d+)", proc.stderr.strip().splitlines()[-1])}
-        assert set(codes) == set(names), proc.stderr[-3000:]
-    return {n: (codes[n], proc.stderr, out_dir / f"{n}.nc") for n in names}
+        assert set(codes) == set(F32), proc.stderr[-3000:]
+    return {n: (codes[n], proc.stderr, proc.folder / "f32" / f"{n}.nc") for n in F32}
 
 
 def run_case(name, tmp_path, request):
@@ -75,7 +79,8 @@ def run_case(name, tmp_path, request):
         return 3, str(exc), out
 
 
-@pytest.mark.parametrize("name", sorted(OUTCOMES))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.background("hard-cases-f32")) if n in F32 else n
+                                  for n in sorted(OUTCOMES)])
 def test_hard_case(name, tmp_path, request):
     code, message, out = run_case(name, tmp_path, request)
     want_code, must_pass = OUTCOMES[name]

@@ -4,18 +4,26 @@ counts that kinetic theory fixes (so a benchmark of a wrong engine cannot pass).
 import json
 import math
 
+import pytest
+
+import background
 from gg_taichi import report
 from gg_taichi.bench import cpu as bench
 from gg_taichi.theory import collision_time
-import pytest
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
 
+#: the bench's children (cold compiles in a fresh offline cache, by design), run beside the other tests
+JOBS = {"bench-elastic-1e3": background.call("gg_taichi.bench.cpu:run", ["elastic-1e3"], 1, 1.0, "{dir}/bench.json",
+                                             sbm=False),
+        "bench-startup": background.call("gg_taichi.bench.cpu:measure_startup", 1)}
 
-def test_bench_json_table_and_counts_agree_with_kinetic_theory(tmp_path, capsys):
-    out = tmp_path / "bench.json"
-    doc = bench.run(["elastic-1e3"], 1, 1.0, out, sbm=False)
-    assert json.loads(out.read_text()) == doc and not list(tmp_path.glob("*.tmp"))
+
+@pytest.mark.background("bench-elastic-1e3")
+def test_bench_json_table_and_counts_agree_with_kinetic_theory(tmp_path):
+    done = background.result("bench-elastic-1e3", JOBS["bench-elastic-1e3"], tmp_path / "job")
+    doc, out = done.value, done.folder / "bench.json"
+    assert json.loads(out.read_text()) == doc and not list(out.parent.glob("*.tmp"))
     (r,) = doc["results"]
     for key in ("collisions_per_s", "collisions_per_s_min", "collisions_per_s_max", "events_per_s",
                 "ns_per_collision", "bytes_per_particle", "compile_cold_s", "compile_warm_s"):
@@ -44,6 +52,7 @@ def test_bench_json_table_and_counts_agree_with_kinetic_theory(tmp_path, capsys)
     assert page.exists() and "data:image/png;base64," in page.read_text()
 
 
+@pytest.mark.background("bench-startup")
 def test_startup_case_cold_warm_and_the_runs_physics(tmp_path):
     """The start-up case: whole `gg-taichi run` processes of the tiny spec, cold (empty offline
     cache) at least as long as warm; the run's collisions are kinetic theory's (so a start-up of a
@@ -52,7 +61,7 @@ def test_startup_case_cold_warm_and_the_runs_physics(tmp_path):
 
     from gg_taichi.theory import haff_temperature, haff_time
 
-    up = bench.measure_startup(1)
+    up = background.result("bench-startup", JOBS["bench-startup"], tmp_path / "job").value
     assert up["case"] == bench.STARTUP_CASE and up["repeats"] == 1
     assert len(up["runs_cold"]) == len(up["runs_warm"]) == 1
     assert up["cold_s"] >= up["warm_s"] > 0 and up["cold_cpu_s"] > 0 and up["warm_cpu_s"] > 0

@@ -4,19 +4,27 @@ cooling gas to be samples of one law; and a missing accelerator as a one-line ex
 
 import json
 import shutil
+import sys
 
 import numpy as np
 import pytest
 
+import background
 from gg_taichi.bench import gpu as bench_gpu
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
 
+#: the dry run's three children, and make bench-gpu asked for a missing accelerator, run beside the other tests
+JOBS = {"bench-gpu-dry-run": background.call("gg_taichi.bench.gpu:run", "cpu", 32, 8, 30.0, 6, "{dir}/gpu.json"),
+        "bench-gpu-cuda": background.argv(sys.executable, "-m", "gg_taichi.bench.gpu", "--arch", "cuda", "--replicas",
+                                          "4", "--baseline-replicas", "2", "--t-end", "5", "-o", "{dir}/gpu.json")}
 
+
+@pytest.mark.background("bench-gpu-dry-run")
 def test_dry_run_on_the_cpu(tmp_path):
-    out = tmp_path / "gpu.json"
-    doc = bench_gpu.run("cpu", 32, 8, 30.0, 6, out)
-    assert json.loads(out.read_text())["f32_error"] == doc["f32_error"] and not list(tmp_path.glob("*.tmp"))
+    done = background.result("bench-gpu-dry-run", JOBS["bench-gpu-dry-run"], tmp_path / "job")
+    doc, out = done.value, done.folder / "gpu.json"
+    assert json.loads(out.read_text())["f32_error"] == doc["f32_error"] and not list(out.parent.glob("*.tmp"))
     assert (doc["f64"]["precision"], doc["f32"]["precision"]) == ("f64", "f32")
     for key in ("baseline", "f64", "f32"):
         r = doc[key]
@@ -37,14 +45,14 @@ def test_f32_error_sees_a_bias():
     assert same["max_sigma"] < 4.0 and biased["max_sigma"] > 6.0
 
 
-def test_missing_accelerator_is_one_line_exit_2(tmp_path, capsys):
+@pytest.mark.background("bench-gpu-cuda")
+def test_missing_accelerator_is_one_line_exit_2(tmp_path):
     if shutil.which("nvidia-smi"):
         pytest.skip("this machine may have CUDA")
-    out = tmp_path / "gpu.json"
-    assert bench_gpu.main(["--arch", "cuda", "--replicas", "4", "--baseline-replicas", "2",
-                           "--t-end", "5", "-o", str(out)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "cuda" in err and not out.exists()
+    done = background.result("bench-gpu-cuda", JOBS["bench-gpu-cuda"], tmp_path / "job")
+    err = done.stderr.strip()
+    assert done.returncode == 2 and len(err.splitlines()) == 1 and "cuda" in err, done.stderr
+    assert "Traceback" not in done.stdout and not (done.folder / "gpu.json").exists()
 
 
 def test_a_cpu_emulated_vulkan_device_gets_a_dry_run():

@@ -43,6 +43,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import yaml  # noqa: E402
 
+import background  # noqa: E402
+
 from gg_taichi.studies import common  # noqa: E402
 
 PAPER = {"name": "paper-small", "model": "edmd",
@@ -230,22 +232,29 @@ def test_shipped_study_specs_load(name):
     assert f"experiments/studies/{name}.yaml" in makefile or "experiments/studies/$@.yaml" in makefile
 
 
+_SMALL_SBM = yaml.safe_dump(yaml.safe_load(SPEC.replace("n_particles: 4000", "n_particles: 500")
+                                          .replace("t_end: 60.0", "t_end: 8.0")
+                                          .replace("uniform_t_max: 60.0", "uniform_t_max: 8.0")))
+_STUDY = (sys.executable, "-m", "gg_taichi.cli", "study")
+#: `gg-taichi study` of a plain SBM spec with --dt, and of an EDMD study with --dt: run beside the other tests
+JOBS = {"study-sbm-dt": background.argv(*_STUDY, "{dir}/sbm.yaml", "-o", "{dir}/sbm.nc", "--dt", "0.1", "0.4",
+                                        files={"sbm.yaml": _SMALL_SBM}, timeout=300),
+        "study-grid-dt": background.argv(*_STUDY, "{dir}/grid.yaml", "-o", "{dir}/g.nc", "--dt", "0.1", timeout=300,
+                                         files={"grid.yaml": yaml.safe_dump({"study": "tamsd-grid", "scene": PAPER,
+                                                                             "lags": [1024]})})}
+
+
 @pytest.mark.slow
+@pytest.mark.background("study-sbm-dt", "study-grid-dt")
 def test_cli_plain_sbm_spec_is_the_sbm_study_and_dt_is_sbm_only(tmp_path):
-    sbm = write_study(tmp_path, yaml.safe_load(SPEC.replace("n_particles: 4000", "n_particles: 500")
-                                               .replace("t_end: 60.0", "t_end: 8.0")
-                                               .replace("uniform_t_max: 60.0", "uniform_t_max: 8.0")), "sbm.yaml")
-    out = tmp_path / "sbm.nc"
-    proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "study", str(sbm), "-o", str(out),
-                           "--dt", "0.1", "0.4"], capture_output=True, text=True, timeout=300)
+    proc = background.result("study-sbm-dt", JOBS["study-sbm-dt"], tmp_path / "sbm")
     assert proc.returncode == 0, proc.stderr
-    ds = xr.open_dataset(out)
+    ds = xr.open_dataset(proc.folder / "sbm.nc")
     assert ds.attrs["study"] == "sbm-speed-error" and list(ds.dt.values) == [0.1, 0.4, np.inf]
-    other = write_study(tmp_path, {"study": "tamsd-grid", "scene": PAPER, "lags": [1024]}, "grid.yaml")
-    proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "study", str(other), "-o",
-                           str(tmp_path / "g.nc"), "--dt", "0.1"], capture_output=True, text=True, timeout=300)
+    proc = background.result("study-grid-dt", JOBS["study-grid-dt"], tmp_path / "grid")
     lines = [l for l in proc.stderr.splitlines() if l.strip() and not l.startswith("[Taichi]")]
     assert proc.returncode == 2 and len(lines) == 1 and "--dt" in lines[0], proc.stderr
+    assert not (proc.folder / "g.nc").exists()
 
 
 def test_the_precision_study_runs_the_engine_without_drift_removal(monkeypatch):

@@ -1,0 +1,168 @@
+"""Child-process jobs of slow tests, run beside the in-process tests (issue 19: the suite's time).
+
+On its own the suite keeps about one of a 2-core machine's cores busy (2026-12-21: 984 CPU-s in
+900 s of tests), while a few tests each wait up to a minute on one single-threaded child: the
+backend checks on lavapipe, the bench's cold compiles. Such a test declares its child as a job and
+waits for the job's result; ``conftest.py`` starts the jobs of the selected tests when the session
+starts, one after another in one runner process (this file as a script), and moves the tests that
+wait for them to the end of the session, so that the jobs run while the other tests do.
+
+A job is the same child the test would start itself (argv, environment, working directory); only
+the moment it runs changes. A test run without the session's runner (a job not started) runs its
+job itself. Usage in a test module::
+
+    JOBS = {"name": background.call("package.module:function", arg, ...)}   # or background.argv(...)
+
+    @pytest.mark.background("name")
+    def test_x(tmp_path):
+        done = background.result("name", JOBS["name"], tmp_path)  # tmp_path: where to run it if not started
+        done.value  # the function's return value (through JSON); done.returncode, .stdout, .stderr, .folder
+
+"{dir}" in an argument is the job's own folder, which holds the job's ``files`` before it starts.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+#: the code of a ``call`` job's child: import the function, call it, its return value as JSON
+_CALL = ("import importlib, json, sys\n"
+         "mod, fn = sys.argv[1].split(':')\n"
+         "value = getattr(importlib.import_module(mod), fn)(*json.loads(sys.argv[2]), **json.loads(sys.argv[3]))\n"
+         "open(sys.argv[4], 'w').write(json.dumps(value))\n")
+
+
+@dataclass(frozen=True)
+class Job:
+    """A child process: ``args`` ("{dir}" replaced by the job's folder), extra environment ``env``, the
+    ``files`` (name, text) written into its folder first; a ``call`` job writes its return value there."""
+    args: tuple[str, ...]
+    env: tuple[tuple[str, str], ...] = ()
+    timeout: float = 900.0
+    returns_value: bool = False
+    files: tuple[tuple[str, str], ...] = ()
+
+    def prepare(self, folder: Path) -> list[str]:
+        """The job's folder made, with its files; its command line."""
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, text in self.files:
+            (folder / name).write_text(text.replace("{dir}", str(folder)))
+        return [a.replace("{dir}", str(folder)) for a in self.args]
+
+
+def argv(*args: str, env: dict | None = None, files: dict | None = None, timeout: float = 900.0) -> Job:
+    """A job that runs ``args``."""
+    return Job(tuple(str(a) for a in args), tuple(sorted((env or {}).items())), timeout,
+               files=tuple((files or {}).items()))
+
+
+def call(target: str, *args, timeout: float = 900.0, **kwargs) -> Job:
+    """A job that calls ``target`` ("module:function") with JSON-able ``args`` in a fresh Python process; its
+    result's ``value`` is the function's return value, through JSON (a failed call raises)."""
+    return Job((sys.executable, "-c", _CALL, target, json.dumps(args), json.dumps(kwargs), "{dir}/value.json"),
+               (), timeout, returns_value=True)
+
+
+@dataclass
+class Done:
+    """A finished job: its exit code and output, its folder, and a ``call`` job's return value."""
+    returncode: int
+    stdout: str
+    stderr: str
+    folder: Path
+    value: object = None
+
+
+# -- the session's side (conftest.py) ------------------------------------------------------------------
+
+_started: dict[str, tuple[Job, Path]] = {}  # name -> (job, folder) of the jobs the runner was given
+_runner: subprocess.Popen | None = None
+
+
+def start(jobs: dict[str, Job], root: Path) -> None:
+    """Start ``jobs`` (in this order) in one runner process, a folder each under ``root``."""
+    global _runner
+    plan = []
+    for name, job in jobs.items():
+        folder = root / name
+        _started[name] = (job, folder)
+        plan.append(dict(name=name, args=job.prepare(folder), env=dict(job.env), timeout=job.timeout,
+                         folder=str(folder)))
+    if plan:
+        (root / "plan.json").write_text(json.dumps(plan))
+        _runner = subprocess.Popen([sys.executable, __file__, str(root / "plan.json")], start_new_session=True,
+                                   stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def stop() -> None:
+    """End the runner and the job it runs (a session that ends early)."""
+    global _runner
+    if _runner is not None and _runner.poll() is None:
+        try:
+            os.killpg(_runner.pid, 9)
+        except ProcessLookupError:
+            pass
+        _runner.wait()
+    _runner = None
+    _started.clear()
+
+
+def result(name: str, job: Job | None = None, folder: Path | None = None) -> Done:
+    """Job ``name``, done: waited for if the runner has it, else run here (``job`` in ``folder``)."""
+    if name in _started:
+        job, folder = _started[name]
+        done = folder / "returncode"
+        deadline = time.monotonic() + 2 * 3600
+        while not done.exists():
+            if _runner is None or _runner.poll() is not None:
+                if not done.exists():
+                    raise RuntimeError(f"background job {name!r}: its runner ended before the job did")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"background job {name!r}: not done after 2 h")
+            time.sleep(0.05)
+    else:
+        if job is None or folder is None:
+            raise KeyError(f"background job {name!r} was not started and no job was given to run here")
+        _run_one(job.prepare(folder), dict(job.env), job.timeout, folder)
+    return _read(name, job, folder)
+
+
+def _read(name: str, job: Job, folder: Path) -> Done:
+    code = int((folder / "returncode").read_text())
+    done = Done(code, (folder / "stdout").read_text(), (folder / "stderr").read_text(), folder)
+    if job.returns_value:
+        if code != 0:
+            raise RuntimeError(f"background job {name!r} failed (exit {code}):\n{done.stderr[-3000:]}")
+        done.value = json.loads((folder / "value.json").read_text())
+    return done
+
+
+# -- the runner's side ---------------------------------------------------------------------------------
+
+def _run_one(args: list[str], env: dict, timeout: float, folder: Path) -> None:
+    """Run one job; its stdout, stderr and, last (its presence says the job is done), its return code."""
+    try:
+        p = subprocess.run(args, capture_output=True, text=True, timeout=timeout, env={**os.environ, **env},
+                           stdin=subprocess.DEVNULL)
+        code, out, err = p.returncode, p.stdout, p.stderr
+    except subprocess.TimeoutExpired as exc:
+        code, out, err = -9, _text(exc.stdout), _text(exc.stderr) + f"\n(timed out after {timeout} s)"
+    (folder / "stdout").write_text(out)
+    (folder / "stderr").write_text(err)
+    (folder / "returncode.tmp").write_text(str(code))
+    os.replace(folder / "returncode.tmp", folder / "returncode")
+
+
+def _text(b) -> str:
+    return b.decode(errors="replace") if isinstance(b, bytes) else (b or "")
+
+
+if __name__ == "__main__":
+    for j in json.loads(Path(sys.argv[1]).read_text()):
+        _run_one(j["args"], j["env"], j["timeout"], Path(j["folder"]))
