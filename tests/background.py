@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -32,10 +33,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 #: the code of a ``call`` job's child: import the function, call it, its return value as JSON
-_CALL = ("import importlib, json, sys\n"
+_CALL = ("import importlib, json, pathlib, sys\n"
          "mod, fn = sys.argv[1].split(':')\n"
          "value = getattr(importlib.import_module(mod), fn)(*json.loads(sys.argv[2]), **json.loads(sys.argv[3]))\n"
-         "open(sys.argv[4], 'w').write(json.dumps(value))\n")
+         "pathlib.Path(sys.argv[4]).write_text(json.dumps(value))\n")
 
 
 @dataclass(frozen=True)
@@ -62,11 +63,11 @@ def argv(*args: str, env: dict | None = None, files: dict | None = None, timeout
                files=tuple((files or {}).items()))
 
 
-def call(target: str, *args, timeout: float = 900.0, **kwargs) -> Job:
+def call(target: str, *args, job_timeout: float = 900.0, **kwargs) -> Job:
     """A job that calls ``target`` ("module:function") with JSON-able ``args`` in a fresh Python process; its
     result's ``value`` is the function's return value, through JSON (a failed call raises)."""
     return Job((sys.executable, "-c", _CALL, target, json.dumps(args), json.dumps(kwargs), "{dir}/value.json"),
-               (), timeout, returns_value=True)
+               (), job_timeout, returns_value=True)
 
 
 @dataclass
@@ -83,11 +84,12 @@ class Done:
 
 _started: dict[str, tuple[Job, Path]] = {}  # name -> (job, folder) of the jobs the runner was given
 _runner: subprocess.Popen | None = None
+_log: Path | None = None  # the runner's own stderr
 
 
 def start(jobs: dict[str, Job], root: Path) -> None:
     """Start ``jobs`` (in this order) in one runner process, a folder each under ``root``."""
-    global _runner
+    global _runner, _log
     plan = []
     for name, job in jobs.items():
         folder = root / name
@@ -96,35 +98,39 @@ def start(jobs: dict[str, Job], root: Path) -> None:
                          folder=str(folder)))
     if plan:
         (root / "plan.json").write_text(json.dumps(plan))
-        _runner = subprocess.Popen([sys.executable, __file__, str(root / "plan.json")], start_new_session=True,
-                                   stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        _log = root / "runner.log"
+        with open(_log, "w") as log:  # its own session: a Ctrl-C of pytest reaches it through stop() only
+            _runner = subprocess.Popen([sys.executable, __file__, str(root / "plan.json"), str(os.getpid())],
+                                       start_new_session=True, stdin=subprocess.DEVNULL, stdout=log, stderr=log)
 
 
 def stop() -> None:
-    """End the runner and the job it runs (a session that ends early)."""
+    """End the runner: it kills the job it runs, with that job's children, and exits (a session that ends early;
+    should pytest itself die, the runner gets the same signal from the kernel)."""
     global _runner
     if _runner is not None and _runner.poll() is None:
+        _runner.terminate()
         try:
-            os.killpg(_runner.pid, 9)
-        except ProcessLookupError:
-            pass
-        _runner.wait()
+            _runner.wait(10)
+        except subprocess.TimeoutExpired:
+            _runner.kill()
+            _runner.wait()
     _runner = None
     _started.clear()
 
 
 def result(name: str, job: Job | None = None, folder: Path | None = None) -> Done:
-    """Job ``name``, done: waited for if the runner has it, else run here (``job`` in ``folder``)."""
+    """Job ``name``, done: waited for if the runner has it, else run here (``job`` in ``folder``). The runner
+    bounds each job by its timeout, so the wait ends."""
     if name in _started:
         job, folder = _started[name]
         done = folder / "returncode"
-        deadline = time.monotonic() + 2 * 3600
         while not done.exists():
-            if _runner is None or _runner.poll() is not None:
-                if not done.exists():
-                    raise RuntimeError(f"background job {name!r}: its runner ended before the job did")
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"background job {name!r}: not done after 2 h")
+            if (_runner is None or _runner.poll() is not None) and not done.exists():
+                log = _log.read_text()[-2000:] if _log is not None and _log.exists() else ""
+                code = None if _runner is None else _runner.returncode
+                raise RuntimeError(f"background job {name!r}: its runner ended (exit {code}) before the job did"
+                                   + (f":\n{log}" if log else ""))
             time.sleep(0.05)
     else:
         if job is None or folder is None:
@@ -134,6 +140,7 @@ def result(name: str, job: Job | None = None, folder: Path | None = None) -> Don
 
 
 def _read(name: str, job: Job, folder: Path) -> Done:
+    """The files a finished job left in its folder, as a Done (a ``call`` job's value decoded)."""
     code = int((folder / "returncode").read_text())
     done = Done(code, (folder / "stdout").read_text(), (folder / "stderr").read_text(), folder)
     if job.returns_value:
@@ -145,24 +152,62 @@ def _read(name: str, job: Job, folder: Path) -> Done:
 
 # -- the runner's side ---------------------------------------------------------------------------------
 
+_current: dict = {}  # the running job's process group, for the runner's SIGTERM handler
+
+
 def _run_one(args: list[str], env: dict, timeout: float, folder: Path) -> None:
-    """Run one job; its stdout, stderr and, last (its presence says the job is done), its return code."""
+    """Run one job in a process group of its own (a timeout or the runner's end kills its children too); its
+    stdout, stderr and, last (its presence says the job is done), its return code: -9 timed out, 127 not
+    started."""
     try:
-        p = subprocess.run(args, capture_output=True, text=True, timeout=timeout, env={**os.environ, **env},
-                           stdin=subprocess.DEVNULL)
-        code, out, err = p.returncode, p.stdout, p.stderr
-    except subprocess.TimeoutExpired as exc:
-        code, out, err = -9, _text(exc.stdout), _text(exc.stderr) + f"\n(timed out after {timeout} s)"
+        p = subprocess.Popen(args, env={**os.environ, **env}, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, encoding="utf-8", errors="replace", process_group=0)
+    except OSError as exc:
+        code, out, err = 127, "", f"background: could not start {args[0]}: {exc}"
+    else:
+        _current["pgid"] = p.pid
+        try:
+            out, err = p.communicate(timeout=timeout)
+            code = p.returncode
+        except subprocess.TimeoutExpired:
+            _kill_group(p.pid)
+            out, err = p.communicate()
+            code, err = -9, err + f"\n(background: timed out after {timeout} s)"
+        _current.pop("pgid", None)
     (folder / "stdout").write_text(out)
     (folder / "stderr").write_text(err)
     (folder / "returncode.tmp").write_text(str(code))
     os.replace(folder / "returncode.tmp", folder / "returncode")
 
 
-def _text(b) -> str:
-    return b.decode(errors="replace") if isinstance(b, bytes) else (b or "")
+def _kill_group(pgid: int) -> None:
+    try:
+        os.killpg(pgid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+def _on_term(signum, frame):
+    """The session ended (stop()) or died: the running job and its children go too, then the runner."""
+    if "pgid" in _current:
+        _kill_group(_current["pgid"])
+    os._exit(1)
+
+
+def _term_with_parent(parent: int) -> None:
+    """SIGTERM to this process when the pytest process dies (Linux's PR_SET_PDEATHSIG; elsewhere stop() only)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # it died before the call above
+        os._exit(1)
 
 
 if __name__ == "__main__":
+    signal.signal(signal.SIGTERM, _on_term)
+    _term_with_parent(int(sys.argv[2]))
     for j in json.loads(Path(sys.argv[1]).read_text()):
         _run_one(j["args"], j["env"], j["timeout"], Path(j["folder"]))

@@ -14,20 +14,40 @@ def taichi_cpu():
     return backend.init("cpu", "f64", threads=threads)
 
 
+def _jobs_of(item) -> dict:
+    """name -> Job of the ``background`` marks of ``item``, from its module's JOBS."""
+    table = getattr(item.module, "JOBS", {})
+    jobs = {}
+    for mark in item.iter_markers("background"):
+        for name in mark.args:
+            if name not in table:
+                raise pytest.UsageError(f"{item.nodeid}: background job {name!r} is not in "
+                                        f"{item.module.__name__}.JOBS")
+            jobs[name] = table[name]
+    return jobs
+
+
 def pytest_collection_modifyitems(config, items):
-    """Tests that wait for a background job (``tests/background.py``) last, so that their jobs run while the
-    other tests do; otherwise pytest's order."""
+    """Every ``background`` mark names a job of its module (one name, one job); the tests that wait for a job
+    (``tests/background.py``) run last, so that their jobs run while the other tests do; otherwise pytest's
+    order."""
+    seen = {}
+    for item in items:
+        for name, job in _jobs_of(item).items():
+            if seen.setdefault(name, job) != job:
+                raise pytest.UsageError(f"{item.nodeid}: background job {name!r} is defined twice, differently")
     items.sort(key=lambda item: item.get_closest_marker("background") is not None)
 
 
 @pytest.fixture(scope="session", autouse=True)
 def background_jobs(request, tmp_path_factory):
-    """The jobs of the selected tests, started in the tests' order when the session starts."""
+    """The jobs of the selected tests, started in the tests' order when the session starts (not under
+    pytest-xdist, whose every worker sees every test: there each test runs its job in place)."""
     jobs = {}
-    for item in request.session.items:
-        for mark in item.iter_markers("background"):
-            for name in mark.args:
-                jobs.setdefault(name, item.module.JOBS[name])
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        for item in request.session.items:
+            for name, job in _jobs_of(item).items():
+                jobs.setdefault(name, job)
     background.start(jobs, tmp_path_factory.mktemp("background"))
     yield
     background.stop()

@@ -1,18 +1,28 @@
-"""tests/background.py: a job gives the same result from the session's runner as run by the test itself, a
-failed call says so with the child's stderr, a runner that ends early is an error, not a hang; and the
+"""tests/background.py: a job gives the same result from the session's runner as run by the test itself
+(arguments, files, environment, working directory), a failed call says so with the child's stderr, a job
+past its timeout is killed with its children, a runner that ends early is an error, not a hang; and the
 tests that wait for jobs run after the others."""
 
+import os
+import signal
 import sys
+import time
 
 import pytest
 
 import background
 
-ECHO = background.argv(sys.executable, "-c", "import sys, pathlib; print('out'); print('err', file=sys.stderr); "
+ECHO = background.argv(sys.executable, "-c", "import os, sys, pathlib; print(os.environ['GG_BACKGROUND_TEST'], "
+                       "os.getcwd()); print('err', file=sys.stderr); "
                        "pathlib.Path(sys.argv[1]).write_text('made'); sys.exit(3)", "{dir}/made.txt",
-                       files={"given.txt": "given"})
+                       env={"GG_BACKGROUND_TEST": "env"}, files={"given.txt": "given"})
 SQUARE = background.call("math:pow", 3.0, 2.0)
 FAILS = background.call("math:sqrt", "not a number")
+#: a child that starts a grandchild, reports its pid and outlives a 1 s timeout
+STUCK = background.argv(sys.executable, "-c", "import subprocess, sys, time; "
+                        "g = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)']); "
+                        "open(sys.argv[1], 'w').write(str(g.pid)); time.sleep(60)", "{dir}/grandchild.pid",
+                        timeout=1.0)
 
 
 @pytest.fixture
@@ -27,30 +37,54 @@ def runner(tmp_path):
     background._runner = saved_runner
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as f:  # a zombie (exited, not yet reaped by init) is not alive
+        return f.read().split(")")[-1].split()[0] != "Z"
+
+
 def test_a_job_from_the_runner_is_the_job_run_in_place(runner, tmp_path):
     runner({"echo": ECHO, "square": SQUARE})
     from_runner = background.result("echo")
     assert background.result("square").value == 9.0
     background.stop()
     in_place = background.result("echo", ECHO, tmp_path / "here")
+    assert in_place.folder == tmp_path / "here" and from_runner.folder != in_place.folder
     for done in (from_runner, in_place):
-        assert (done.returncode, done.stdout, done.stderr) == (3, "out\n", "err\n")
+        assert (done.returncode, done.stdout, done.stderr) == (3, f"env {os.getcwd()}\n", "err\n")
         assert (done.folder / "made.txt").read_text() == "made" and (done.folder / "given.txt").read_text() == "given"
-    assert from_runner.folder != in_place.folder == tmp_path / "here"
     assert background.result("square", SQUARE, tmp_path / "sq").value == 9.0
 
 
-def test_a_failed_call_raises_with_the_childs_stderr(runner, tmp_path):
+def test_a_failed_call_raises_with_the_childs_stderr(runner):
     runner({"fails": FAILS})
     with pytest.raises(RuntimeError, match=r"(?s)'fails' failed \(exit 1\).*TypeError"):
         background.result("fails")
 
 
+@pytest.mark.parametrize("where", ["runner", "in place"])
+def test_a_job_past_its_timeout_is_killed_with_its_children(runner, tmp_path, where):
+    if where == "runner":
+        runner({"stuck": STUCK})
+    t0 = time.monotonic()
+    done = background.result("stuck", STUCK, tmp_path / "here")
+    assert done.returncode == -9 and "timed out after 1.0 s" in done.stderr
+    assert time.monotonic() - t0 < 30
+    grandchild = int((done.folder / "grandchild.pid").read_text())
+    deadline = time.monotonic() + 10
+    while _alive(grandchild) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _alive(grandchild)
+
+
 def test_a_runner_that_ended_early_is_an_error(runner):
     runner({"slow": background.argv(sys.executable, "-c", "import time; time.sleep(60)")})
-    background._runner.kill()
+    os.kill(background._runner.pid, signal.SIGTERM)  # as stop() ends it: the job goes with it
     background._runner.wait()
-    with pytest.raises(RuntimeError, match="runner ended before the job did"):
+    with pytest.raises(RuntimeError, match="runner ended .* before the job did"):
         background.result("slow")
 
 
@@ -60,6 +94,9 @@ def test_a_job_neither_started_nor_given_is_an_error():
 
 
 def test_waiting_tests_run_last(request):
-    """conftest's order: every test marked ``background`` after every test that is not."""
+    """conftest's order: every test marked ``background`` after every test that is not (pytest's --ff and --nf
+    reorder after it)."""
+    if request.config.getoption("failedfirst", False) or request.config.getoption("newfirst", False):
+        pytest.skip("--ff / --nf put their own order last")
     waits = [item.get_closest_marker("background") is not None for item in request.session.items]
     assert waits == sorted(waits)

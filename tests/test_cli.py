@@ -191,9 +191,9 @@ SEVERAL = {
 _CLI = (sys.executable, "-m", "gg_taichi.cli")
 #: the runs these tests compare, run beside the other tests (tests/background.py)
 JOBS = {"run-several": background.argv(*_CLI, "run", *(f"{{dir}}/{n}" for n in SEVERAL), "--out-dir", "{dir}/many",
-                                       "--no-progress", files=SEVERAL),
+                                       "--no-progress", files=SEVERAL, timeout=300),
         "run-alone": background.argv(*_CLI, "run", "{dir}/good.yaml", "-o", "{dir}/alone.nc", "--no-progress",
-                                     files={"good.yaml": GOOD})}
+                                     files={"good.yaml": GOOD}, timeout=300)}
 
 
 @pytest.mark.background("run-several", "run-alone")

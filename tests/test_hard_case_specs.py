@@ -51,7 +51,15 @@ def _precision(name):
 
 #: every f32 case through one CLI call (one child process, one compile of the scene they share), run beside
 #: the other tests (tests/background.py)
-F32 = [n for n in sorted(OUTCOMES) if _precision(n) == "f32"]
+def _is_f32(name) -> bool:
+    """Whether a case's spec asks for f32 (a missing or invalid spec is not: its own test then fails on it)."""
+    try:
+        return _precision(name) == "f32"
+    except (OSError, specs.SpecError):
+        return False
+
+
+F32 = [n for n in sorted(OUTCOMES) if _is_f32(n)]
 JOBS = {"hard-cases-f32": background.argv(sys.executable, "-m", "gg_taichi.cli", "run",
                                           *(str(HARD / f"{n}.yaml") for n in F32),
                                           "--out-dir", "{dir}/f32", "--no-progress")}

@@ -23,7 +23,7 @@ JOBS = {"bench-elastic-1e3": background.call("gg_taichi.bench.cpu:run", ["elasti
 def test_bench_json_table_and_counts_agree_with_kinetic_theory(tmp_path):
     done = background.result("bench-elastic-1e3", JOBS["bench-elastic-1e3"], tmp_path / "job")
     doc, out = done.value, done.folder / "bench.json"
-    assert json.loads(out.read_text()) == doc and not list(out.parent.glob("*.tmp"))
+    assert json.loads(out.read_text()) == doc and not list(out.parent.glob(".bench.json.tmp-*"))
     (r,) = doc["results"]
     for key in ("collisions_per_s", "collisions_per_s_min", "collisions_per_s_max", "events_per_s",
                 "ns_per_collision", "bytes_per_particle", "compile_cold_s", "compile_warm_s"):

@@ -15,16 +15,19 @@ from gg_taichi.bench import gpu as bench_gpu
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
 
 #: the dry run's three children, and make bench-gpu asked for a missing accelerator, run beside the other tests
-JOBS = {"bench-gpu-dry-run": background.call("gg_taichi.bench.gpu:run", "cpu", 32, 8, 30.0, 6, "{dir}/gpu.json"),
-        "bench-gpu-cuda": background.argv(sys.executable, "-m", "gg_taichi.bench.gpu", "--arch", "cuda", "--replicas",
-                                          "4", "--baseline-replicas", "2", "--t-end", "5", "-o", "{dir}/gpu.json")}
+MAY_HAVE_CUDA = shutil.which("nvidia-smi") is not None
+JOBS = {"bench-gpu-dry-run": background.call("gg_taichi.bench.gpu:run", "cpu", 32, 8, 30.0, 6, "{dir}/gpu.json")}
+if not MAY_HAVE_CUDA:
+    JOBS["bench-gpu-cuda"] = background.argv(sys.executable, "-m", "gg_taichi.bench.gpu", "--arch", "cuda",
+                                             "--replicas", "4", "--baseline-replicas", "2", "--t-end", "5",
+                                             "-o", "{dir}/gpu.json")
 
 
 @pytest.mark.background("bench-gpu-dry-run")
 def test_dry_run_on_the_cpu(tmp_path):
     done = background.result("bench-gpu-dry-run", JOBS["bench-gpu-dry-run"], tmp_path / "job")
     doc, out = done.value, done.folder / "gpu.json"
-    assert json.loads(out.read_text())["f32_error"] == doc["f32_error"] and not list(out.parent.glob("*.tmp"))
+    assert json.loads(out.read_text())["f32_error"] == doc["f32_error"] and not list(out.parent.glob(".gpu.json.tmp-*"))
     assert (doc["f64"]["precision"], doc["f32"]["precision"]) == ("f64", "f32")
     for key in ("baseline", "f64", "f32"):
         r = doc[key]
@@ -45,14 +48,13 @@ def test_f32_error_sees_a_bias():
     assert same["max_sigma"] < 4.0 and biased["max_sigma"] > 6.0
 
 
-@pytest.mark.background("bench-gpu-cuda")
+@pytest.mark.skipif(MAY_HAVE_CUDA, reason="this machine may have CUDA")
+@pytest.mark.background(*(["bench-gpu-cuda"] if not MAY_HAVE_CUDA else []))
 def test_missing_accelerator_is_one_line_exit_2(tmp_path):
-    if shutil.which("nvidia-smi"):
-        pytest.skip("this machine may have CUDA")
     done = background.result("bench-gpu-cuda", JOBS["bench-gpu-cuda"], tmp_path / "job")
     err = done.stderr.strip()
     assert done.returncode == 2 and len(err.splitlines()) == 1 and "cuda" in err, done.stderr
-    assert "Traceback" not in done.stdout and not (done.folder / "gpu.json").exists()
+    assert not (done.folder / "gpu.json").exists() and not list(done.folder.glob(".gpu.json.tmp-*"))
 
 
 def test_a_cpu_emulated_vulkan_device_gets_a_dry_run():
