@@ -14,8 +14,11 @@ from cli_spec import GOOD
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
 
 
+_CLI = (sys.executable, "-m", "gg_taichi.cli")
+
+
 def cli(*args, cwd=None, timeout=300):
-    return subprocess.run([sys.executable, "-m", "gg_taichi.cli", *args], capture_output=True,
+    return subprocess.run([*_CLI, *args], capture_output=True,
                           text=True, cwd=cwd, timeout=timeout, stdin=subprocess.DEVNULL)
 
 
@@ -188,7 +191,6 @@ SEVERAL = {
     "other.yaml": GOOD.replace("name: tiny", "name: tiny-eps").replace("value: 0.9", "value: 0.7"),  # one engine
     "f32.yaml": GOOD.replace("name: tiny", "name: tiny-f32").replace("{arch: cpu}", "{arch: cpu, precision: f32}"),
 }
-_CLI = (sys.executable, "-m", "gg_taichi.cli")
 #: the runs these tests compare, run beside the other tests (tests/background.py)
 JOBS = {"run-several": background.argv(*_CLI, "run", *(f"{{dir}}/{n}" for n in SEVERAL), "--out-dir", "{dir}/many",
                                        "--no-progress", files=SEVERAL, timeout=300),

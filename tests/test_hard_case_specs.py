@@ -49,8 +49,6 @@ def _precision(name):
     return specs.load_spec(HARD / f"{name}.yaml").backend.precision
 
 
-#: every f32 case through one CLI call (one child process, one compile of the scene they share), run beside
-#: the other tests (tests/background.py)
 def _is_f32(name) -> bool:
     """Whether a case's spec asks for f32 (a missing or invalid spec is not: its own test then fails on it)."""
     try:
@@ -59,6 +57,8 @@ def _is_f32(name) -> bool:
         return False
 
 
+#: every f32 case through one CLI call (one child process, one compile of the scene they share), run beside
+#: the other tests (tests/background.py)
 F32 = [n for n in sorted(OUTCOMES) if _is_f32(n)]
 JOBS = {"hard-cases-f32": background.argv(sys.executable, "-m", "gg_taichi.cli", "run",
                                           *(str(HARD / f"{n}.yaml") for n in F32),
@@ -77,7 +77,7 @@ def f32_runs(tmp_path_factory):
 
 
 def run_case(name, tmp_path, request):
-    if _precision(name) == "f32":
+    if name in F32:
         return request.getfixturevalue("f32_runs")[name]
     out = tmp_path / f"{name}.nc"
     try:
