@@ -82,13 +82,19 @@ def _parser():
     return p
 
 
-def _report(args) -> int:
+def _report(args, leave: bool = False) -> int:
+    """``gg-taichi report``; ``leave``: the process is the command itself: it imports matplotlib lean
+    (``report.plotting.lean_matplotlib``) and ends by :func:`_leave`."""
     # one BLAS thread (unless the user chose): the checks' many small fits gain nothing from a second, and its
     # spinning between calls takes the core the forked figure workers draw on (a report ~1.5 s slower on 2
     # cores). Read when NumPy loads, which the report's import does first.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from . import report
     from .files import OutputError
+    from .report.plotting import lean_matplotlib
+
+    if leave:  # the process is this command, which only draws: no property lists in matplotlib's set() docs
+        lean_matplotlib()
 
     try:
         out, verdict = report.write_report(args.datasets, args.out, args.json, bench=args.bench)
@@ -98,7 +104,20 @@ def _report(args) -> int:
         return _fail(f"{exc.filename or args.out}: {exc.strerror or exc}; check the path")
     print(f"wrote: {out} (verdict: {verdict})", file=sys.stderr)
     # inconclusive checks are not failures; a run that stopped short of its spec is
-    return EXIT_STRICT if (args.strict and verdict in ("fail", "incomplete")) else EXIT_OK
+    code = EXIT_STRICT if (args.strict and verdict in ("fail", "incomplete")) else EXIT_OK
+    if leave and "taichi" not in sys.modules:
+        _leave(code)
+    return code
+
+
+def _leave(code: int) -> None:
+    """End the process now, without the interpreter's teardown: freeing matplotlib's, SciPy's and NumPy's
+    modules and objects took ~0.3 s of a 4 s report. Only for a command whose outputs are all written,
+    renamed and closed (the report's are, by ``atomic_write``) and that holds no Taichi runtime (whose exit
+    writes the offline cache): never from code that called :func:`main` itself."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def _interrupt(signum, frame):
@@ -121,7 +140,7 @@ def main(argv=None, restart: bool | None = None) -> int:
         parser.print_help()
         return EXIT_OK
     if args.command == "report":
-        return _report(args)
+        return _report(args, leave=argv is None)
     if args.command == "study":
         return _study(args)
     from . import specs

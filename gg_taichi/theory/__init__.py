@@ -5,7 +5,7 @@ parameters of a scene), :mod:`.restitution` (eps(v_n)),
 :mod:`.constant` (constant restitution, Eqs. 1-7, S1-S9), :mod:`.viscoelastic`
 (Eqs. S10-S18 and the viscoelastic cooling law), :mod:`.sbm` (underdamped scaled
 Brownian motion, Eqs. 8-9), :mod:`.sbm_transition` (its exact Gaussian transition over a
-finite step). Equation numbers refer to the paper and its Supplement.
+finite step), :mod:`.special` (the digamma function of C(beta), without SciPy). Equation numbers refer to the paper and its Supplement.
 """
 
 from ..lazy import exports
@@ -29,6 +29,7 @@ _EXPORTS = {
             "sbm_velocity_variance", "ultraslow_sbm_msd_long_time", "ultraslow_sbm_tamsd_asymptote",
             "ultraslow_velocity_correlation"),
     "sbm_transition": ("Transition", "compose", "ou_transition", "sbm_transition"),
+    "special": ("digamma",),
     "viscoelastic": ("VISCO_COOLING_COEFF", "viscoelastic_bound_ballistic", "viscoelastic_bound_sbm", "viscoelastic_clock",
                      "viscoelastic_msd", "viscoelastic_msd_long_time", "viscoelastic_rescaled_time",
                      "viscoelastic_tamsd", "viscoelastic_tamsd_sbm_asymptote",

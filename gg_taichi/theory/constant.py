@@ -24,6 +24,8 @@ import warnings
 
 import numpy as np
 
+from .special import digamma
+
 
 # --------------------------------------------------------------------------- helpers
 def _out(x):
@@ -242,8 +244,6 @@ def tamsd(delta, t, tau0, tau_v0, D0):
 
 def c_beta(beta):
     """C(beta) of Eq. (S8) in the limit Delta/t -> 0: gamma + 1/beta + psi(beta)."""
-    from scipy.special import digamma
-
     beta = np.asarray(beta, dtype=float)
     return _out(np.euler_gamma + 1.0 / beta + digamma(beta))
 

@@ -76,6 +76,8 @@ def test_cli_report_html_json_index_strict(good, tmp_path):
     p = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "report", str(good), "-o", str(out),
                         "--json", str(tmp_path / "r" / "good.json"), "--strict"], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
+    # the command ends without the interpreter's teardown (cli._leave): its line is out, its exit code kept
+    assert p.stderr.strip().splitlines()[-1].startswith(f"wrote: {out} (verdict: "), p.stderr
     page = out.read_text()
     assert page.count("data:image/png;base64,") >= 3 and "haff-law" in page
     doc = json.loads((tmp_path / "r" / "good.json").read_text())
@@ -85,6 +87,26 @@ def test_cli_report_html_json_index_strict(good, tmp_path):
     p = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "report", str(bad), "-o",
                         str(tmp_path / "r" / "bad.html"), "--strict"], capture_output=True, text=True)
     assert p.returncode == 4
+
+
+def test_the_report_command_is_lean_and_ends_without_teardown_but_main_called_from_code_returns(good, tmp_path):
+    """The command's own process (argv None) imports matplotlib lean and ends by os._exit once its files are
+    written (no atexit handler runs); main() called with its own argv returns its code and changes nothing."""
+    probe = ("import atexit, sys; from gg_taichi import cli; "
+             "docs = lambda: 'Properties:' in (__import__('matplotlib.lines').lines.Line2D.set.__doc__ or ''); "
+             "atexit.register(lambda: print('teardown', docs())); {patch}"
+             "sys.argv = ['gg-taichi', 'report', {ds!r}, '-o', {out!r}]; "
+             "rc = cli.main({argv}); print('returned', rc)")
+    seen = ("cli._leave = lambda code: (print('leave', code, docs()), sys.stdout.flush(), "
+            "__import__('os')._exit(code)); ")
+    for i, (patch, argv, expected) in enumerate((("", "None", []),  # atexit skipped: nothing printed
+                                                (seen, "None", ["leave 0 False"]),  # lean, then it leaves
+                                                ("", "sys.argv[1:]", ["returned 0", "teardown True"]))):
+        out = tmp_path / f"lean-{i}.html"
+        p = subprocess.run([sys.executable, "-c", probe.format(patch=patch, ds=str(good), out=str(out), argv=argv)],
+                           capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0 and out.exists(), p.stderr
+        assert p.stdout.split("\n")[:-1] == expected, (argv, p.stdout)
 
 
 def test_not_a_dataset_is_one_line_exit_2(tmp_path):

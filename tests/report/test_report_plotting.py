@@ -121,6 +121,35 @@ def _draws(monkeypatch):
     return count
 
 
+def test_ink_box_finds_the_ink_pads_it_and_refuses_ink_at_the_edge():
+    rgba = np.full((60, 80, 4), 255, np.uint8)
+    assert plotting.ink_box(rgba, 3) is None  # no ink
+    rgba[10:20, 30:41, 0] = 0  # a red-less block: rows 10-19, columns 30-40
+    assert plotting.ink_box(rgba, 0) == (10, 20, 30, 41)
+    assert plotting.ink_box(rgba, 4) == (6, 24, 26, 45)
+    assert plotting.ink_box(rgba, 50) == (0, 60, 0, 80)  # padding stops at the buffer
+    rgba[30, 50, 3] = 254  # only the alpha differs: ink too
+    assert plotting.ink_box(rgba, 0) == (10, 31, 30, 51)
+    for edge in ((0, 5), (59, 5), (5, 0), (5, 79)):
+        touched = rgba.copy()
+        touched[edge] = (1, 2, 3, 255)
+        assert plotting.ink_box(touched, 2) is None, edge
+
+
+def test_ink_box_is_the_same_on_any_layout_of_the_buffer():
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        rgba = np.full((40, 50, 4), 200, np.uint8)
+        r0, c0 = rng.integers(1, 20, 2)
+        block = rng.integers(0, 256, (int(rng.integers(1, 19)), int(rng.integers(1, 29)), 4), dtype=np.uint8)
+        rgba[r0:r0 + block.shape[0], c0:c0 + block.shape[1]] = block
+        pad = int(rng.integers(0, 6))
+        fast = plotting.ink_box(rgba, pad)  # C-contiguous RGBA: one 32-bit compare a pixel
+        assert fast == plotting.ink_box(np.asfortranarray(rgba), pad)  # the general path
+        padded = np.concatenate([rgba, np.zeros_like(rgba[:, :, :1])], axis=2)
+        assert fast == plotting.ink_box(padded[:, :, :4], pad)  # a strided view
+
+
 def test_a_figure_is_drawn_once_and_cut_to_about_savefigs_tight_box(monkeypatch):
     count = _draws(monkeypatch)
     ours = plotting.png(_labelled_figure())
@@ -173,3 +202,42 @@ def test_a_mathtext_label_is_parsed_once_for_every_figure_of_the_process(monkeyp
         ax.set_xlabel(label)
         plotting.png(fig)
     assert parsed.count(label) == 1, parsed  # each figure's renderer parsed it anew before
+
+
+_DRAW = """
+import sys
+from gg_taichi.report import plotting
+lean = {lean}
+print(plotting.lean_matplotlib() if lean else None)
+from matplotlib.lines import Line2D
+import numpy as np
+fig, ax = plotting.new_figure(figsize=(3, 2))
+x = np.geomspace(1.0, 1e3, 30)
+line, = ax.loglog(x, x ** 0.5, "o", label=r"$\\tau_0$")
+line.set(lw=2, c="r", ls="--")  # an alias too
+ax.set(xlabel="lag", ylabel="MSD")
+ax.legend()
+print("Properties:" in (Line2D.set.__doc__ or ""), line.get_linewidth(), line.get_color(), line.get_linestyle())
+print(plotting.png(fig))
+"""
+
+
+def test_a_lean_matplotlib_draws_the_same_png_and_sets_the_same_properties():
+    """lean_matplotlib (the report command's own process) drops only the property list of every set() docstring:
+    set() and its aliases act the same and a figure is the same PNG bytes; a second call, or one after
+    matplotlib's artists loaded, changes nothing."""
+    import subprocess
+    import sys
+
+    outs = {}
+    for lean in (False, True):
+        p = subprocess.run([sys.executable, "-c", _DRAW.format(lean=lean)], capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        outs[lean] = p.stdout.split("\n")
+    assert outs[False][0] == "None" and outs[True][0] == "True"
+    assert outs[False][1] == "True 2.0 r --"  # matplotlib as it comes: the property list
+    assert outs[True][1] == "False 2.0 r --"
+    assert outs[False][2] == outs[True][2] and len(outs[True][2]) > 1000  # the same PNG
+    # too late: matplotlib's artists are loaded (this process drew above)
+    import matplotlib.artist  # noqa: F401
+    assert plotting.lean_matplotlib() is False
