@@ -1,4 +1,4 @@
-"""Analysis of granular-gas trajectories (pure NumPy/SciPy, no Taichi).
+"""Analysis of granular-gas trajectories (NumPy and the standard library: no SciPy, no Taichi).
 
 Modules
 -------
@@ -50,8 +50,8 @@ from .tamsd import (
 
 from ..lazy import exports
 
-#: the fits (SciPy's optimize: ~0.7 s to import) load on first use, so that a run, which reads only the
-#: TAMSD's grids and statistics (NumPy), does not pay for them; the other modules are NumPy and load now
+#: the fits and the HCS monitor load on first use: a run reads only the TAMSD's grids and statistics, and
+#: does not pay for them; the other modules load now. All of it is NumPy and the standard library (no SciPy)
 _LAZY = {
     "fitting": ("FitResult", "fit_curve", "fit_log_law", "fit_power_law", "weighted_linear_fit"),
     "laws": ("BootstrapExponent", "fit_haff", "fit_tamsd_model", "fit_velocity_decay", "local_exponent",

@@ -1,8 +1,9 @@
-"""Generic fits with uncertainties: weighted linear least squares, ``curve_fit`` with a covariance
-and ``chi^2/dof``, power and logarithmic laws.
+"""Generic fits with uncertainties: weighted linear least squares, nonlinear least squares with a
+covariance and ``chi^2/dof``, power and logarithmic laws.
 
-* :func:`fit_curve` -- :func:`scipy.optimize.curve_fit` with ``absolute_sigma=True`` when errors are
-  given; returns the covariance and ``chi^2/dof``.
+* :func:`fit_curve` -- weighted nonlinear least squares (:mod:`.least_squares`: Levenberg-Marquardt with box
+  bounds, no SciPy), the covariance that of the stated errors when they are given (``curve_fit``'s
+  ``absolute_sigma=True``); returns the covariance and ``chi^2/dof``.
 * :func:`fit_power_law` (weighted linear fit of ``ln y`` vs ``ln x``, ``sigma_ln y = yerr/y``) and
   :func:`fit_log_law` (weighted linear fit of ``y`` vs ``ln x``).  Both have two parameters, and to
   first order in the relative errors the two ``chi^2`` are computed on the same footing, so their
@@ -16,6 +17,8 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
+
+from .least_squares import covariance, least_squares
 
 __all__ = ["FitResult", "weighted_linear_fit", "fit_curve", "fit_power_law", "fit_log_law"]
 
@@ -122,13 +125,13 @@ def fit_curve(
     *,
     bounds=(-np.inf, np.inf),
     param_names: Sequence[str] | None = None,
-    **kwargs,
+    max_evaluations: int | None = None,
 ) -> FitResult:
     """Generic nonlinear least-squares fit ``y ~ model(x, *p)``.
 
-    A thin wrapper of :func:`scipy.optimize.curve_fit` with
-    ``absolute_sigma=True`` whenever ``yerr`` is given (the covariance is then
-    that implied by the stated errors, and ``chi^2/dof ~ 1`` checks them).
+    What :func:`scipy.optimize.curve_fit` gives with ``absolute_sigma=True`` whenever ``yerr`` is given (the
+    covariance is then that implied by the stated errors, and ``chi^2/dof ~ 1`` checks them), by
+    :func:`.least_squares.least_squares` (its agreement with ``curve_fit``: tests/analysis/test_least_squares.py).
     Without ``yerr`` the covariance is rescaled by the residuals and ``chi2``
     is NaN.  Used e.g. to fit the full time-averaged MSD of Eqs. (S1)-(S6)
     with parameters ``(tau0, tau_v, D0)``.
@@ -141,13 +144,13 @@ def fit_curve(
         Data and (optional) 1-sigma errors of ``y``.  Points with non-finite
         ``y`` or ``yerr`` are dropped.
     p0:
-        Initial guess (required unless the model has defaults).
+        Initial guess (default: ones, as ``curve_fit``).
     bounds:
-        Passed to ``curve_fit``.
+        ``(lower, upper)``, scalars or one per parameter (``curve_fit``'s form).
     param_names:
         Names; default: the model's parameter names after the first.
-    **kwargs:
-        Passed to ``curve_fit`` (e.g. ``maxfev``).
+    max_evaluations:
+        Evaluations of the model before RuntimeError (default 200 (k + 1)).
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -164,19 +167,24 @@ def fit_curve(
         params = list(inspect.signature(model).parameters)[1:]
         n_par = len(p0) if p0 is not None else len(params)
         param_names = tuple(params[:n_par])
-    from scipy import optimize  # here: scipy.optimize's import (~0.4 s) is paid by a fit, not by every import
-
-    popt, pcov = optimize.curve_fit(model, xs, ys, p0=p0, sigma=sigma,
-                                    absolute_sigma=sigma is not None, bounds=bounds, **kwargs)
+    p0 = np.ones(len(param_names)) if p0 is None else np.asarray(p0, dtype=float)
+    if ys.size < p0.size:
+        raise ValueError(f"{ys.size} usable points for {p0.size} parameters")
+    w = 1.0 / sigma if sigma is not None else 1.0
+    popt, jac, _ = least_squares(lambda p: (model(xs, *p) - ys) * w, p0, *bounds, max_evaluations=max_evaluations)
+    pcov = covariance(jac)
+    resid = (model(xs, *popt) - ys) * w
     if sigma is not None:
-        chi2 = float(np.sum(((ys - model(xs, *popt)) / sigma) ** 2))
+        chi2 = float(resid @ resid)
     else:
         chi2 = np.nan
+        # curve_fit's covariance without errors: scaled by the residual variance (inf with no dof left)
+        pcov = pcov * (float(resid @ resid) / (ys.size - p0.size)) if ys.size > p0.size else np.full_like(pcov, np.inf)
     xr = np.atleast_1d(xs if xs.ndim == 1 else xs[0])
     return FitResult(tuple(param_names), np.asarray(popt), np.asarray(pcov), chi2,
                      int(ys.size - popt.size),
-                     "scipy.optimize.curve_fit, " + ("absolute_sigma" if sigma is not None
-                                                     else "covariance scaled by residuals"),
+                     "least squares (Levenberg-Marquardt), " + ("covariance of the stated errors" if sigma is not None
+                                                                else "covariance scaled by residuals"),
                      (float(xr.min()), float(xr.max())), int(ys.size))
 
 

@@ -11,6 +11,8 @@ from typing import Callable
 
 import numpy as np
 
+from .distributions import normal_quantile, normal_upper, t_quantile
+
 __all__ = ["mean_sem", "jackknife", "slope_jackknife", "sigma_level", "t_quantile", "student_t_levels"]
 
 
@@ -85,20 +87,13 @@ def sigma_level(replicas=None) -> float:
     return t_quantile(1 - 0.0027 / 2, replicas - 1)
 
 
-def t_quantile(q: float, dof: int) -> float:
-    """Student-t quantile (scipy.stats.t.ppf, through scipy.special: a report need not import scipy.stats)."""
-    from scipy.special import stdtrit
-
-    return float(stdtrit(dof, q))
 
 
 def student_t_levels(replicas, face: float, n_tests: int):
     """(face-value level, Student-t level) of the same two-sided coverage as ``face`` sigma of a normal,
     shared (Bonferroni) over ``n_tests``; equal when the error has no replica spread behind it."""
-    from scipy.special import ndtr, ndtri
-
-    p = (0.0027 if face == 3.0 else 2 * float(ndtr(-face))) / n_tests  # 0.27 %: sigma_level's
-    k_face = face if n_tests == 1 else float(-ndtri(p / 2))
+    p = (0.0027 if face == 3.0 else 2 * normal_upper(face)) / n_tests  # 0.27 %: sigma_level's
+    k_face = face if n_tests == 1 else -normal_quantile(p / 2)
     if replicas is None or replicas < 2:
         return k_face, k_face
     return k_face, t_quantile(1 - p / 2, replicas - 1)

@@ -209,9 +209,10 @@ import sys
 from gg_taichi.report import plotting
 lean = {lean}
 print(plotting.lean_matplotlib() if lean else None)
-from matplotlib.lines import Line2D
+print("matplotlib" in sys.modules)  # nothing imported yet: the report's first drawing imports it
 import numpy as np
 fig, ax = plotting.new_figure(figsize=(3, 2))
+from matplotlib.lines import Line2D
 x = np.geomspace(1.0, 1e3, 30)
 line, = ax.loglog(x, x ** 0.5, "o", label=r"$\\tau_0$")
 line.set(lw=2, c="r", ls="--")  # an alias too
@@ -223,9 +224,9 @@ print(plotting.png(fig))
 
 
 def test_a_lean_matplotlib_draws_the_same_png_and_sets_the_same_properties():
-    """lean_matplotlib (the report command's own process) drops only the property list of every set() docstring:
-    set() and its aliases act the same and a figure is the same PNG bytes; a second call, or one after
-    matplotlib's artists loaded, changes nothing."""
+    """lean_matplotlib (the report command's own process) imports nothing itself; the report's first drawing
+    imports matplotlib without the property list of every set() docstring: set() and its aliases act the same
+    and a figure is the same PNG bytes. Once matplotlib's artists are loaded it changes nothing."""
     import subprocess
     import sys
 
@@ -234,10 +235,10 @@ def test_a_lean_matplotlib_draws_the_same_png_and_sets_the_same_properties():
         p = subprocess.run([sys.executable, "-c", _DRAW.format(lean=lean)], capture_output=True, text=True, timeout=120)
         assert p.returncode == 0, p.stderr
         outs[lean] = p.stdout.split("\n")
-    assert outs[False][0] == "None" and outs[True][0] == "True"
-    assert outs[False][1] == "True 2.0 r --"  # matplotlib as it comes: the property list
-    assert outs[True][1] == "False 2.0 r --"
-    assert outs[False][2] == outs[True][2] and len(outs[True][2]) > 1000  # the same PNG
+    assert outs[False][:2] == ["None", "False"] and outs[True][:2] == ["True", "False"]
+    assert outs[False][2] == "True 2.0 r --"  # matplotlib as it comes: the property list
+    assert outs[True][2] == "False 2.0 r --"
+    assert outs[False][3] == outs[True][3] and len(outs[True][3]) > 1000  # the same PNG
     # too late: matplotlib's artists are loaded (this process drew above)
     import matplotlib.artist  # noqa: F401
     assert plotting.lean_matplotlib() is False

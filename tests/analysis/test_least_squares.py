@@ -1,0 +1,98 @@
+"""analysis.least_squares against scipy.optimize.curve_fit: the same optimum (within curve_fit's own
+tolerance) and covariance, with and without bounds, on a bound, on the paper's TAMSD (Eqs. S1-S3) as the
+report's tamsd-full-fit check fits it; a non-converging fit raises; no SciPy import."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.optimize import curve_fit
+
+from gg_taichi import theory
+from gg_taichi.analysis.fitting import fit_curve
+from gg_taichi.analysis.least_squares import covariance, least_squares
+
+
+def _decay(x, amp, rate, offset):
+    return amp * np.exp(-rate * x) + offset
+
+
+X = np.linspace(0.0, 5.0, 40)
+SIGMA = 0.02 + 0.01 * X
+
+
+def _cost(model, p, x, y, sigma):
+    return float(np.sum(((model(x, *p) - y) / sigma) ** 2))
+
+
+@pytest.mark.parametrize("bounds", [(-np.inf, np.inf), (0.0, np.inf), ([0.0, 0.0, -1.0], [10.0, 10.0, 1.0])])
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_optimum_and_covariance_of_curve_fit(bounds, seed):
+    y = _decay(X, 2.0, 0.7, 0.3) + np.random.default_rng(seed).normal(size=X.size) * SIGMA
+    ref, ref_cov = curve_fit(_decay, X, y, p0=[1, 1, 0], sigma=SIGMA, absolute_sigma=True, bounds=bounds)
+    p, jac, evaluations = least_squares(lambda q: (_decay(X, *q) - y) / SIGMA, [1, 1, 0], *bounds)
+    err = np.sqrt(np.diag(ref_cov))
+    assert np.max(np.abs(p - ref) / err) < 1e-4  # curve_fit stops at ftol = 1e-8 of the sum
+    assert _cost(_decay, p, X, y, SIGMA) <= _cost(_decay, ref, X, y, SIGMA) * (1 + 1e-12)
+    np.testing.assert_allclose(covariance(jac), ref_cov, rtol=1e-4)
+    assert evaluations < 200
+
+
+def test_a_parameter_held_at_its_bound():
+    """The best offset is -0.3 but the box says >= 0: the fit ends on the bound, the others free, as TRF."""
+    y = _decay(X, 2.0, 0.7, -0.3) + np.random.default_rng(4).normal(size=X.size) * SIGMA
+    box = ([0.0, 0.0, 0.0], [10.0, 10.0, 1.0])
+    for p0 in ([1, 1, 0.1], [1, 1, 0.0]):  # from inside, and from on the bound
+        ref, _ = curve_fit(_decay, X, y, p0=p0, sigma=SIGMA, absolute_sigma=True, bounds=box)
+        p, _, _ = least_squares(lambda q: (_decay(X, *q) - y) / SIGMA, p0, *box)
+        assert p[2] == 0.0 and abs(ref[2]) < 1e-12
+        np.testing.assert_allclose(p[:2], ref[:2], rtol=1e-5)
+        assert _cost(_decay, p, X, y, SIGMA) <= _cost(_decay, ref, X, y, SIGMA) * (1 + 1e-12)
+
+
+def test_the_tamsd_fit_of_the_report():
+    """Eqs. S1-S3 fitted for (tau0, tau_v0, D0) from kinetic theory's values, in the check's box."""
+    lags, length = np.geomspace(0.1, 3000.0, 60), 1e4
+    truth = (31.8, 2.9, 2.9)
+    y0 = theory.tamsd(lags, length, *truth)
+    box = ([1e-3] * 3, [1e6] * 3)
+    for seed in (5, 6):
+        e = 0.02 * y0
+        y = y0 + np.random.default_rng(seed).normal(size=lags.size) * e
+        model = lambda x, *p: theory.tamsd(x, length, *p)  # noqa: E731
+        ref, ref_cov = curve_fit(model, lags, y, p0=[30, 3, 3], sigma=e, absolute_sigma=True, bounds=box)
+        fit = fit_curve(model, lags, y, e, p0=[30, 3, 3], bounds=box, param_names=("tau0", "tau_v0", "D0"))
+        assert np.max(np.abs(fit.values - ref) / np.sqrt(np.diag(ref_cov))) < 1e-3
+        np.testing.assert_allclose(fit.cov, ref_cov, rtol=1e-3)
+        assert fit.chi2 == pytest.approx(_cost(model, ref, lags, y, e), rel=1e-6)
+
+
+def test_without_errors_the_covariance_is_scaled_by_the_residuals():
+    y = _decay(X, 1.5, 0.4, -0.2) + np.random.default_rng(7).normal(size=X.size) * 0.01
+    ref, ref_cov = curve_fit(_decay, X, y, p0=[1, 1, 0])
+    fit = fit_curve(_decay, X, y, p0=[1, 1, 0])
+    np.testing.assert_allclose(fit.values, ref, rtol=1e-6)
+    np.testing.assert_allclose(fit.cov, ref_cov, rtol=1e-4)
+    assert np.isnan(fit.chi2)
+
+
+def test_a_hard_valley_and_the_errors():
+    """Rosenbrock's valley as residuals (10 (y - x^2), 1 - x): the minimum (1, 1) from (-1.2, 1)."""
+    p, _, _ = least_squares(lambda q: np.array([10 * (q[1] - q[0] ** 2), 1 - q[0]]), [-1.2, 1.0])
+    np.testing.assert_allclose(p, [1.0, 1.0], atol=1e-9)
+    with pytest.raises(RuntimeError, match="did not converge in 5 evaluations"):
+        least_squares(lambda q: np.array([10 * (q[1] - q[0] ** 2), 1 - q[0]]), [-1.2, 1.0], max_evaluations=5)
+    with pytest.raises(ValueError, match="not finite at the starting point"):
+        least_squares(lambda q: np.array([np.nan, q[0]]), [1.0])
+    with pytest.raises(ValueError, match="lower bound must be below"):
+        least_squares(lambda q: q, [1.0], 2.0, 1.0)
+
+
+def test_a_fit_imports_no_scipy():
+    code = ("import sys, numpy as np; from gg_taichi.analysis import fit_curve; x = np.linspace(0, 5, 30); "
+            "f = fit_curve(lambda x, a, k: a * np.exp(-k * x), x, 2 * np.exp(-0.5 * x), 0.01 + 0 * x, p0=[1, 1]); "
+            "print(np.round(f.values, 9), sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["[2.", "0.5]", "[]"], p.stdout
