@@ -3,9 +3,9 @@ dataset's checks run in one child (:class:`Forked`) and its figures in a pool (:
 seeing the dataset already read into memory (:func:`load_in_memory`). Results come back by pickle; where
 forking is not safe the same calls run in-process, with the same results.
 
-Why: on 2 cores a report's CPU is about a third imports (numpy, SciPy for the checks, matplotlib for the
-figures) and half drawing. A child forked before matplotlib is imported runs the checks (and their SciPy
-import) while this process imports pyplot, which the figure workers then inherit."""
+Why: on 2 cores a report's CPU is about a third imports (NumPy, the specs, matplotlib for the figures) and
+half drawing. A child forked before matplotlib is imported runs the checks while this process imports
+matplotlib, which the figure workers then inherit."""
 
 import multiprocessing
 import os

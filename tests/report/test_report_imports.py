@@ -69,12 +69,13 @@ def test_a_report_of_a_run_dataset_imports_neither_xarray_nor_dask(tmp_path):
     assert out.split() == ["0"], out
 
 
-def test_a_report_of_a_constant_eps_dataset_imports_no_scipy_integrate(tmp_path):
+def test_a_report_of_a_constant_eps_dataset_imports_no_scipy(tmp_path):
     """Xi of Eq. (S3), which the tamsd-full-fit check evaluates at every step of its fit, is a vectorised
-    Gauss-Legendre sum (theory.constant._log_time_average): scipy.integrate (~0.7 s to import, with
-    scipy.sparse and f2py) must not load for a constant-eps report."""
-    out = _report_in_a_fresh_interpreter(tmp_path, "'scipy.integrate' in sys.modules")
-    assert out.split() == ["0", "False"], out
+    Gauss-Legendre sum (theory.constant._log_time_average); the fit itself is analysis.least_squares, the
+    checks' levels analysis.distributions and C(beta)'s digamma theory.special: SciPy (its integrate ~0.7 s
+    to import, optimize ~0.7 s, special ~0.4 s) must not load for a constant-eps report."""
+    out = _report_in_a_fresh_interpreter(tmp_path, "sorted({m for m in sys.modules if m.split('.')[0] == 'scipy'})")
+    assert out.split() == ["0", "[]"], out
 
 
 def test_a_report_draws_without_pyplot(tmp_path):
@@ -88,7 +89,10 @@ def test_a_report_draws_without_pyplot(tmp_path):
 
 def _report_in_a_fresh_interpreter(tmp_path, printed: str, **env) -> str:
     """stdout of ``print(rc, <printed>)`` after ``gg-taichi report`` of a synthetic Haff dataset, in a new
-    interpreter (so that no module of this test process counts); ``env``: variables set for it."""
+    interpreter (so that no module of this test process counts); ``env``: variables set for it. By default the
+    report works in that one process (GG_TAICHI_REPORT_WORKERS=1), so that the imports of its checks and
+    figures count too: forked children's would not be seen."""
+    env = {"GG_TAICHI_REPORT_WORKERS": "1", **env}
     import os
     import subprocess
     import sys
