@@ -105,18 +105,28 @@ def _report(args, leave: bool = False) -> int:
     print(f"wrote: {out} (verdict: {verdict})", file=sys.stderr)
     # inconclusive checks are not failures; a run that stopped short of its spec is
     code = EXIT_STRICT if (args.strict and verdict in ("fail", "incomplete")) else EXIT_OK
-    if leave and "taichi" not in sys.modules:
+    if leave and _may_leave():
         _leave(code)
     return code
 
 
+def _may_leave() -> bool:
+    """Whether the process may end without its teardown: no Taichi runtime (whose exit writes the offline
+    cache), and no profiler, tracer or coverage, which write their results at exit."""
+    return ("taichi" not in sys.modules and "coverage" not in sys.modules
+            and sys.getprofile() is None and sys.gettrace() is None)
+
+
 def _leave(code: int) -> None:
-    """End the process now, without the interpreter's teardown: freeing matplotlib's, SciPy's and NumPy's
-    modules and objects took ~0.3 s of a 4 s report. Only for a command whose outputs are all written,
-    renamed and closed (the report's are, by ``atomic_write``) and that holds no Taichi runtime (whose exit
-    writes the offline cache): never from code that called :func:`main` itself."""
-    sys.stdout.flush()
-    sys.stderr.flush()
+    """End the process now, without the interpreter's teardown: freeing matplotlib's and NumPy's modules
+    and objects took ~0.3 s of a 4 s report. Only for a command whose outputs are all written, renamed and
+    closed (the report's are, by ``atomic_write``), run as the process itself (:func:`main` with argv None),
+    and where :func:`_may_leave`."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe or stream: nothing more can reach it
+            pass
     os._exit(code)
 
 
@@ -125,9 +135,11 @@ def _interrupt(signum, frame):
 
 
 def main(argv=None, restart: bool | None = None) -> int:
-    """The command line; argv None: ``sys.argv``.  restart: ``run`` may restart Taichi between specs, which
-    frees every Taichi object of the process (``harness.tasks.prepare_backend``): the default allows it only
-    to the command itself (argv None), not to Python code that calls main() with its own objects alive."""
+    """The command line; argv None: ``sys.argv``, and the process is the command itself.  restart: ``run``
+    may restart Taichi between specs, which frees every Taichi object of the process
+    (``harness.tasks.prepare_backend``): the default allows it only to the command itself (argv None), not to
+    Python code that calls main() with its own objects alive. ``report`` as the command itself ends the
+    process once its files are written (``_leave``): Python code calls main() with an argv."""
     parser = _parser()
     args, rest = parser.parse_known_args(argv)
     if args.command == "bench":

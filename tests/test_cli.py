@@ -62,6 +62,39 @@ def test_readme_python_example_runs_as_written():
     assert out.returncode == 0 and out.stdout.startswith("fig2-constant-eps "), out.stderr
 
 
+def test_the_report_leaves_without_teardown_only_where_nothing_needs_the_exit(monkeypatch):
+    """cli._may_leave: no Taichi runtime (its exit writes the offline cache), no profiler, tracer or coverage
+    (they write their results at exit)."""
+    import cProfile
+
+    from gg_taichi import cli
+
+    monkeypatch.delitem(sys.modules, "taichi", raising=False)
+    monkeypatch.delitem(sys.modules, "coverage", raising=False)
+    previous_trace = sys.gettrace()  # a debugger or coverage of this very test run: set aside for the test
+    sys.settrace(None)
+    try:
+        assert cli._may_leave()
+        profiler = cProfile.Profile()
+        profiler.enable()
+        try:
+            under_profiler = cli._may_leave()
+        finally:
+            profiler.disable()
+        assert not under_profiler
+        sys.settrace(lambda *a: None)
+        under_tracer = cli._may_leave()
+        sys.settrace(None)
+        assert not under_tracer
+        monkeypatch.setitem(sys.modules, "coverage", sys)
+        assert not cli._may_leave()
+        monkeypatch.delitem(sys.modules, "coverage")
+        monkeypatch.setitem(sys.modules, "taichi", sys)
+        assert not cli._may_leave()
+    finally:
+        sys.settrace(previous_trace)
+
+
 def test_check_ok(tmp_path):
     out = cli("check", str(write(tmp_path, GOOD)))
     assert out.returncode == 0 and out.stdout.startswith("ok: tiny")

@@ -87,8 +87,16 @@ def _beta_inc(a: float, b: float, x: float, y: float, log_x: float, log_y: float
     return 1.0 - front * _beta_cf(b, a, y) / b
 
 
+def _check_dof(dof: float) -> None:
+    if not (dof > 0 and math.isfinite(dof)):
+        raise ValueError(f"Student's t needs a finite dof > 0 (got dof = {dof})")
+
+
 def t_upper(t: float, dof: float) -> float:
-    """``P(T > t)`` of Student's t with ``dof`` > 0 degrees of freedom (scipy.special.stdtr(dof, -t))."""
+    """``P(T > t)`` of Student's t with ``dof`` > 0 degrees of freedom (scipy.special.stdtr(dof, -t)).
+    Relative accuracy ~1e-15 up to 10^3 degrees of freedom; it falls as the continued fraction's x nears 1
+    (~1e-12 at 10^4, ~1e-11 at 10^6): :func:`t_quantile` takes the Cornish-Fisher series from 10^5 on."""
+    _check_dof(dof)
     if math.isnan(t):
         return math.nan
     if t < 0:
@@ -97,9 +105,19 @@ def t_upper(t: float, dof: float) -> float:
         return 0.5
     if math.isinf(t):
         return 0.0
-    r = t * t / dof  # x = 1 / (1 + r), y = r / (1 + r)
-    log_x = -math.log1p(r)
-    return 0.5 * _beta_inc(0.5 * dof, 0.5, 1.0 / (1.0 + r), r / (1.0 + r), log_x, math.log(r) + log_x)
+    # x = 1 / (1 + r), y = r / (1 + r) with r = t^2 / dof: from r itself (one rounding) where it is a normal
+    # float, else from ln r (where r would under- or overflow)
+    r = t * t / dof if 1e-150 < t < 1e150 and 1e-150 < dof < 1e150 else 0.0
+    if 1e-300 < r < 1e300:
+        log_x = -math.log1p(r)
+        return 0.5 * _beta_inc(0.5 * dof, 0.5, 1.0 / (1.0 + r), r / (1.0 + r), log_x, math.log(r) + log_x)
+    log_r = 2.0 * math.log(t) - math.log(dof)
+    if log_r > 0:
+        log_x, log_y = -log_r - math.log1p(math.exp(-log_r)), -math.log1p(math.exp(-log_r))
+    else:
+        log_x = -math.log1p(math.exp(log_r))
+        log_y = log_r + log_x
+    return 0.5 * _beta_inc(0.5 * dof, 0.5, math.exp(log_x), math.exp(log_y), log_x, log_y)
 
 
 def _t_log_density(t: float, dof: float) -> float:
@@ -107,15 +125,33 @@ def _t_log_density(t: float, dof: float) -> float:
             - 0.5 * (dof + 1.0) * math.log1p(t * t / dof))
 
 
+#: from here on :func:`t_quantile` is the Cornish-Fisher series: 2e-13 of SciPy's at 10^5 degrees of
+#: freedom, 3e-15 from 10^6 on (the incomplete beta's continued fraction: 1e-11 at 10^5)
+_CORNISH_FISHER_DOF = 1e5
+
+
 def t_quantile(q: float, dof: float) -> float:
     """``t`` with ``P(T < t) = q`` for Student's t with ``dof`` > 0 degrees of freedom, 0 < q < 1
-    (scipy.special.stdtrit(dof, q)); relative accuracy ~1e-15 (1e-13 at 10^4 degrees of freedom)."""
-    if not 0.0 < q < 1.0 or not dof > 0:
-        raise ValueError(f"t_quantile needs 0 < q < 1 and dof > 0 (got q = {q}, dof = {dof})")
+    (scipy.special.stdtrit(dof, q)). Relative accuracy ~1e-15 in the tails the checks use (1 - q or q below
+    ~0.1; ~1e-13 at 10^4 and 10^5 degrees of freedom); closer to q = 1/2 it is absolute, ~1e-16 in P. From
+    10^5 degrees of freedom on, the Cornish-Fisher series about the normal quantile (A&S 26.7.5, four terms)."""
+    if not 0.0 < q < 1.0:
+        raise ValueError(f"t_quantile needs 0 < q < 1 (got q = {q})")
+    _check_dof(dof)
     if q == 0.5:
         return 0.0
     # the smaller tail, exactly: 1 - q is exact for q >= 1/2, and a lower tail q is taken as it is
     return _upper_quantile(1.0 - q, dof) if q > 0.5 else -_upper_quantile(q, dof)
+
+
+def _cornish_fisher(alpha: float, dof: float) -> float:
+    x = -normal_quantile(alpha)
+    x2 = x * x
+    g1 = x * (x2 + 1.0) / 4.0
+    g2 = x * ((5.0 * x2 + 16.0) * x2 + 3.0) / 96.0
+    g3 = x * (((3.0 * x2 + 19.0) * x2 + 17.0) * x2 - 15.0) / 384.0
+    g4 = x * ((((79.0 * x2 + 776.0) * x2 + 1482.0) * x2 - 1920.0) * x2 - 945.0) / 92160.0
+    return x + (g1 + (g2 + (g3 + g4 / dof) / dof) / dof) / dof
 
 
 def _upper_quantile(alpha: float, dof: float) -> float:
@@ -124,6 +160,8 @@ def _upper_quantile(alpha: float, dof: float) -> float:
         return 1.0 / math.tan(math.pi * alpha)  # Cauchy
     if dof == 2.0:
         return (1.0 - 2.0 * alpha) / math.sqrt(2.0 * alpha * (1.0 - alpha))
+    if dof >= _CORNISH_FISHER_DOF:
+        return _cornish_fisher(alpha, dof)
     # bracket [lo, hi] with t_upper(lo) > alpha >= t_upper(hi), starting from the normal quantile
     lo, hi = 0.0, max(1.0, -normal_quantile(alpha))
     while t_upper(hi, dof) > alpha:
@@ -135,8 +173,8 @@ def _upper_quantile(alpha: float, dof: float) -> float:
             lo = max(lo, t)
         else:
             hi = min(hi, t)
-        # Newton on ln P(T > t): d ln P / dt = -density / P
-        step = (math.log(p) - target) * p / math.exp(_t_log_density(t, dof)) if p > 0 else -0.5 * (hi - lo)
+        # Newton on ln P(T > t): d ln P / dt = -density / P (the ratio from logs: the density may underflow)
+        step = (math.log(p) - target) * math.exp(math.log(p) - _t_log_density(t, dof)) if p > 0 else -0.5 * (hi - lo)
         new = t + step
         if not lo < new < hi:
             new = 0.5 * (lo + hi)

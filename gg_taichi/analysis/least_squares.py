@@ -5,8 +5,8 @@ Minimises ``sum r(p)^2`` of a residual vector ``r`` (shape ``(n,)``) over parame
 by the diagonal of ``J^T J``, updated as Nielsen proposed), projected onto the box, with the parameters held
 at a bound that the gradient pushes against left out of the step (a projected Levenberg-Marquardt, e.g.
 Kanzow, Yamashita & Fukushima, J. Comput. Appl. Math. 172 (2004) 375); forward-difference Jacobians, stepped
-inward at an upper bound. The covariance is ``(J^T J)^-1`` of the Jacobian at the optimum, by SVD with
-SciPy's cut of small singular values, as ``scipy.optimize.curve_fit`` gives it.
+inward at an upper bound (central differences after a stall). The covariance is ``(J^T J)^-1`` of the
+Jacobian at the optimum, by SVD, as ``scipy.optimize.curve_fit`` gives it (inf if a direction is undetermined).
 
 Why not SciPy: ``scipy.optimize``'s import (~0.7 s, with scipy.sparse, linalg and special) was most of a
 report's checks (``gg_taichi.report.forked``), for one three-parameter fit. ``tests/analysis/test_least_squares.py``
@@ -24,15 +24,28 @@ __all__ = ["least_squares", "covariance"]
 _EPS = np.finfo(float).eps
 
 
-def _jacobian(fun, x, f0, hi):
-    """Forward differences, step sqrt(eps) max(1, |x_i|), turned back where it would pass ``hi``."""
-    h = np.sqrt(_EPS) * np.maximum(1.0, np.abs(x))
-    h = np.where(x + h > hi, -h, h)
+def _jacobian(fun, x, f0, lo, hi, central=False):
+    """Forward differences, step sqrt(eps) max(1, |x_i|), turned back where it would pass ``hi``; or central
+    differences, step eps^(1/3) max(1, |x_i|), one-sided where a side would leave [lo, hi] (an error of
+    O(h^2) instead of O(h): where a forward-difference Jacobian is too coarse for Gauss-Newton to find a
+    downhill step)."""
     jac = np.empty((f0.size, x.size))
+    if not central:
+        h = np.sqrt(_EPS) * np.maximum(1.0, np.abs(x))
+        h = np.where(x + h > hi, -h, h)
+        for i in range(x.size):
+            xi = x.copy()
+            xi[i] += h[i]
+            jac[:, i] = (fun(xi) - f0) / (xi[i] - x[i])
+        return jac
+    h = _EPS ** (1.0 / 3.0) * np.maximum(1.0, np.abs(x))
     for i in range(x.size):
-        xi = x.copy()
-        xi[i] += h[i]
-        jac[:, i] = (fun(xi) - f0) / (xi[i] - x[i])
+        up, down = x.copy(), x.copy()
+        up[i] = min(x[i] + h[i], hi[i])
+        down[i] = max(x[i] - h[i], lo[i])
+        f_up = fun(up) if up[i] != x[i] else f0
+        f_down = fun(down) if down[i] != x[i] else f0
+        jac[:, i] = (f_up - f_down) / (up[i] - down[i])
     return jac
 
 
@@ -41,8 +54,10 @@ def least_squares(residuals: Callable[[np.ndarray], np.ndarray], p0, lower=-np.i
     """``(p, jac, evaluations)``: the ``p`` minimising ``sum residuals(p)**2`` within the bounds, from ``p0``
     (clipped into them), and the Jacobian of the residuals there (shape ``(n, k)``). Stops when a step lowers
     the sum by less than ``ftol`` of it, is shorter than ``xtol`` of ``|p|``, or the gradient of the free
-    parameters is below ``gtol`` of the sum. Raises RuntimeError after ``max_evaluations`` of ``residuals``
-    (default 200 (k + 1)); ValueError for bounds that cross or a residual not finite at the start."""
+    parameters is below ``gtol`` of the sum. Where no damped step lowers the sum but the gradient is not
+    small, the forward-difference Jacobian is too coarse: the fit goes on with central differences. Raises
+    RuntimeError after ``max_evaluations`` of ``residuals`` (default 200 (k + 1)); ValueError for bounds that
+    cross or a residual not finite at the start."""
     p0 = np.atleast_1d(np.asarray(p0, dtype=float))
     k = p0.size
     lo = np.broadcast_to(np.asarray(lower, dtype=float), (k,)).copy()
@@ -61,9 +76,9 @@ def least_squares(residuals: Callable[[np.ndarray], np.ndarray], p0, lower=-np.i
     if not np.all(np.isfinite(r)):
         raise ValueError("the residuals are not finite at the starting point")
     cost = float(r @ r)
-    damping = 1e-3
+    damping, central = 1e-3, False
     while cost > 0.0:
-        jac = _jacobian(fun, p, r, hi)
+        jac = _jacobian(fun, p, r, lo, hi, central)
         a, g = jac.T @ jac, jac.T @ r  # half the gradient of the sum
         # held: at a bound, with descent (-g) pointing out of the box
         free = ~(((p <= lo) & (g > 0)) | ((p >= hi) & (g < 0)))
@@ -92,18 +107,25 @@ def least_squares(residuals: Callable[[np.ndarray], np.ndarray], p0, lower=-np.i
                 damping *= grow
                 grow *= 2.0
         if not accepted:
-            break
+            if central:
+                break
+            # a stall on a coarse Jacobian: again from here with central differences and a fresh damping
+            central, damping = True, 1e-3
+            continue
         small_gain = cost - cost_new <= ftol * cost
         small_step = np.linalg.norm(step) <= xtol * (np.linalg.norm(p) + xtol)
         p, r, cost = p_new, r_new, cost_new
         if small_gain or small_step:
             break
-    return p, _jacobian(fun, p, r, hi), count[0]
+    return p, _jacobian(fun, p, r, lo, hi, central), count[0]
 
 
 def covariance(jac: np.ndarray) -> np.ndarray:
-    """``(J^T J)^-1`` (shape ``(k, k)``) by SVD, singular values below eps max(n, k) s_max dropped (the
-    pseudo-inverse, as ``scipy.optimize.curve_fit``)."""
+    """``(J^T J)^-1`` (shape ``(k, k)``) by SVD, as ``scipy.optimize.curve_fit``; inf everywhere if a singular
+    value is below eps max(n, k) s_max, i.e. the data leave a combination of the parameters undetermined
+    (curve_fit's unbounded fit says so too; its bounded one gives the pseudo-inverse, whose zero error for
+    such a parameter would read as a perfect determination)."""
     _, s, vt = np.linalg.svd(jac, full_matrices=False)
-    keep = s > _EPS * max(jac.shape) * s[0]
-    return (vt[keep].T / s[keep] ** 2) @ vt[keep]
+    if not s[0] > 0 or np.any(s <= _EPS * max(jac.shape) * s[0]):
+        return np.full((jac.shape[1], jac.shape[1]), np.inf)
+    return (vt.T / s**2) @ vt

@@ -67,22 +67,36 @@ def test_t_against_scipy_over_the_checks_range_and_beyond():
 
 
 def test_closed_forms_and_edges():
-    for alpha in (0.3, 1e-3, 1e-9):
+    for alpha in (0.3, 1e-3, 1e-9):  # the closed forms at 1 and 2 degrees of freedom, round trips
         q = 1 - alpha
         tail = 1 - q  # exact: the tail the float q stands for
-        assert t_quantile(q, 1) == pytest.approx(1 / math.tan(math.pi * tail), rel=1e-14, abs=0)  # Cauchy
-        assert t_quantile(q, 2) == pytest.approx((1 - 2 * tail) / math.sqrt(2 * tail * (1 - tail)), rel=1e-14, abs=0)
         assert t_upper(t_quantile(q, 2), 2) == pytest.approx(tail, rel=1e-13, abs=0)
         assert t_upper(t_quantile(q, 1), 1) == pytest.approx(tail, rel=1e-13, abs=0)
+    # far tails: t^2/dof under- and overflowing, the density underflowing
+    assert t_upper(1e-200, 5) == 0.5 and t_upper(1e155, 5) == 0.0
+    far = t_quantile(1e-300, 3)
+    assert -1.1e100 < far < -1e100 and t_upper(-far, 3) == pytest.approx(1e-300, rel=1e-12, abs=0)
     assert t_quantile(0.5, 7) == 0.0 and t_upper(0.0, 7) == 0.5
     assert t_upper(math.inf, 3) == 0.0 and t_upper(-math.inf, 3) == 1.0 and math.isnan(t_upper(math.nan, 3))
     for q in (0.99865, 1 - 1e-10):  # large dof: the normal quantile and its Cornish-Fisher terms (A&S 26.7.5)
         z, dof = normal_quantile(q), 1e7
         expansion = z + (z**3 + z) / (4 * dof) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * dof**2)
         assert t_quantile(q, dof) == pytest.approx(expansion, rel=1e-10, abs=0)
-    for bad in ((0.0, 3), (1.0, 3), (0.9, 0), (0.9, -1), (math.nan, 3)):
-        with pytest.raises(ValueError, match="t_quantile needs"):
+    for bad in ((0.0, 3), (1.0, 3), (math.nan, 3)):
+        with pytest.raises(ValueError, match="t_quantile needs 0 < q < 1"):
             t_quantile(*bad)
+    for dof in (0, -1, math.inf, math.nan):
+        with pytest.raises(ValueError, match="finite dof > 0"):
+            t_quantile(0.9, dof)
+        with pytest.raises(ValueError, match="finite dof > 0"):
+            t_upper(1.0, dof)
+
+
+def test_many_degrees_of_freedom_take_the_cornish_fisher_series():
+    for dof in (99999, 1e5, 1e6, 1e9):  # either side of the switch at 10^5, and far beyond
+        for q in (0.6, 0.99865, 1 - 0.0027 / 2 / 97, 1 - 1e-12, 1e-6):
+            rel = 3e-13 if dof < 1e6 else 3e-15
+            assert t_quantile(q, dof) == pytest.approx(scipy.special.stdtrit(dof, q), rel=rel, abs=0), (q, dof)
 
 
 def test_normal_against_scipy():

@@ -96,3 +96,27 @@ def test_a_fit_imports_no_scipy():
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.split() == ["[2.", "0.5]", "[]"], p.stdout
+
+
+def test_a_flat_noisy_valley_goes_on_with_central_differences():
+    """A TAMSD distorted as Delta^0.6 (no S1-S3 curve fits: the check's failing case) leaves a valley towards
+    tau0 -> infinity, along which the model's own rounding (~1e-10 of the sum) defeats forward differences:
+    the damped steps stall. With central differences the fit goes on, and ends at least as low as curve_fit."""
+    lags, length = np.geomspace(0.1, 3000.0, 60), 1e4
+    y0 = theory.tamsd(lags, length, 31.8, 2.9, 2.9) * (lags / lags.max()) ** 0.6
+    e = 0.02 * y0
+    y = y0 + np.random.default_rng(1).normal(size=lags.size) * e
+    box = ([1e-3] * 3, [1e6] * 3)
+    model = lambda x, *p: theory.tamsd(x, length, *p)  # noqa: E731
+    ref, _ = curve_fit(model, lags, y, p0=[30, 3, 3], sigma=e, absolute_sigma=True, bounds=box)
+    fit = fit_curve(model, lags, y, e, p0=[30, 3, 3], bounds=box)
+    assert fit.chi2 <= _cost(model, ref, lags, y, e) * (1 + 1e-9)
+
+
+def test_an_undetermined_parameter_has_an_infinite_error():
+    """A parameter the model ignores: its error, and the covariance, are inf (as curve_fit's unbounded fit),
+    not the pseudo-inverse's 0."""
+    y = 2.0 * np.exp(-0.5 * X) + np.random.default_rng(8).normal(size=X.size) * SIGMA
+    fit = fit_curve(lambda x, a, k, c: a * np.exp(-k * x) + 0 * c, X, y, SIGMA, p0=[1, 1, 1])
+    assert np.all(np.isinf(fit.stderr))
+    np.testing.assert_allclose(fit.values[:2], [2.0, 0.5], rtol=0.05)
