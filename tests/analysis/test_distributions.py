@@ -2,12 +2,11 @@
 checks use and beyond, the closed forms at 1 and 2 degrees of freedom, and no SciPy import."""
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 import scipy.special
+from fresh_interpreter import SCIPY_LOADED, printed
 
 from gg_taichi.analysis.distributions import normal_quantile, normal_upper, t_quantile, t_upper
 
@@ -112,9 +111,6 @@ def test_normal_against_scipy():
 def test_the_levels_of_the_checks_import_no_scipy():
     """What sets the checks' coverage (resampling.sigma_level, student_t_levels) loads no SciPy, so the
     report's checks child pays no scipy.special import (~0.4 s) for it."""
-    code = ("import sys; from gg_taichi.analysis import resampling as r; "
-            "print(round(r.sigma_level(4), 6), round(r.student_t_levels(4, 3.0, 97)[1], 6), "
-            "sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    assert p.stdout.split() == ["9.218702", "42.921699", "[]"], p.stdout
+    out = printed("from gg_taichi.analysis import resampling as r; print(round(r.sigma_level(4), 6), "
+                  f"round(r.student_t_levels(4, 3.0, 97)[1], 6), {SCIPY_LOADED})")
+    assert out == ["9.218702", "42.921699", "[]"], out

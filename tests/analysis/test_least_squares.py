@@ -2,11 +2,9 @@
 tolerance) and covariance, with and without bounds, on a bound, on the paper's TAMSD (Eqs. S1-S3) as the
 report's tamsd-full-fit check fits it; a non-converging fit raises; no SciPy import."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
+from fresh_interpreter import SCIPY_LOADED, printed
 from scipy.optimize import curve_fit
 
 from gg_taichi import theory
@@ -90,12 +88,10 @@ def test_a_hard_valley_and_the_errors():
 
 
 def test_a_fit_imports_no_scipy():
-    code = ("import sys, numpy as np; from gg_taichi.analysis import fit_curve; x = np.linspace(0, 5, 30); "
-            "f = fit_curve(lambda x, a, k: a * np.exp(-k * x), x, 2 * np.exp(-0.5 * x), 0.01 + 0 * x, p0=[1, 1]); "
-            "print(np.round(f.values, 9), sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    assert p.stdout.split() == ["[2.", "0.5]", "[]"], p.stdout
+    out = printed("import numpy as np; from gg_taichi.analysis import fit_curve; x = np.linspace(0, 5, 30); "
+                  "f = fit_curve(lambda x, a, k: a * np.exp(-k * x), x, 2 * np.exp(-0.5 * x), 0.01 + 0 * x, "
+                  f"p0=[1, 1]); print(np.round(f.values, 9), {SCIPY_LOADED})")
+    assert out == ["[2.", "0.5]", "[]"], out
 
 
 def test_a_flat_noisy_valley_goes_on_with_central_differences():

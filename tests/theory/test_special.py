@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 import scipy.special
+from fresh_interpreter import SCIPY_LOADED, printed
 
 from gg_taichi.theory.special import digamma
 
@@ -52,13 +53,8 @@ def test_shapes_and_scalars():
 def test_the_closed_forms_of_the_fig2_figure_import_no_scipy():
     """What the report's Fig. 2 figure draws (Eq. 6, its log law, Eqs. S1-S3 and the Delta/t asymptote S9 with
     C(beta)) loads no SciPy, so the forked worker that draws it does not pay SciPy's import (~0.4 s)."""
-    import subprocess
-    import sys
-
-    code = ("import sys, numpy as np; from gg_taichi import theory; t = np.geomspace(1.0, 1e4, 50); "
-            "theory.msd(t, 31.8, 2.9, 2.9); theory.msd_long_time(t, 31.8, 2.9); "
-            "theory.tamsd(t[:20], 1e4, 31.8, 2.9, 2.9); theory.tamsd_asymptote(t[:20], 1e4, 31.8, 2.9, 2.9); "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    assert p.stdout.split() == ["[]"], p.stdout
+    out = printed("import numpy as np; from gg_taichi import theory; t = np.geomspace(1.0, 1e4, 50); "
+                  "theory.msd(t, 31.8, 2.9, 2.9); theory.msd_long_time(t, 31.8, 2.9); "
+                  "theory.tamsd(t[:20], 1e4, 31.8, 2.9, 2.9); theory.tamsd_asymptote(t[:20], 1e4, 31.8, 2.9, 2.9); "
+                  f"print({SCIPY_LOADED})")
+    assert out == ["[]"], out
