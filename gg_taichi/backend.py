@@ -113,6 +113,32 @@ def _loop_limit(arch_name: str) -> int | None:
     return None if got >= n else got
 
 
+def _park() -> None:
+    """After a backend that started but cannot serve (Taichi fell back to the CPU, no f64, the probe failed),
+    for an explicit arch: Taichi left running a bare CPU program, not reset. A process that exits after
+    ``ti.reset()`` with no program started again crashes in Taichi 1.7.4's teardown (SIGSEGV, SIGBUS or a
+    corrupted heap: 4 of 30 plain ``ti.init(); ti.reset()`` runs here, 8 of 60 ``backend.init('cuda')`` on
+    this machine without CUDA before :func:`_driver_present`), which turned the one-line error of an
+    unavailable backend into exit 139. A later :func:`init` replaces the parked program (``ti.init`` resets it)."""
+    try:
+        ti.init(arch=ti.cpu, log_level=ti.ERROR)
+        ti.sync()
+    except Exception:  # noqa: BLE001 -- the error being reported matters more than a safe exit
+        pass
+
+
+def _driver_present(arch_name: str) -> bool:
+    """Whether Taichi finds the GPU arch's driver (libcuda, the Vulkan loader, Metal) before anything
+    starts: an absent one is then not started at all (``ti.init`` would fall back to a CPU program that must
+    be reset, see :func:`_park`). Taichi's warning about a missing library is not the user's line."""
+    if arch_name == "cpu":
+        return True
+    from taichi.lang.misc import is_arch_supported
+
+    ti.set_logging_level(ti.ERROR)
+    return bool(is_arch_supported(_arch_obj(arch_name)))
+
+
 def _try_init(arch_name: str, precision: str, threads: int | None, quiet: bool) -> bool:
     """Start Taichi on ``arch_name``; False if that arch is not available here."""
     kwargs = dict(
@@ -164,25 +190,32 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
     threads = threads if threads is not None else _env_threads()
     candidates = ["cuda", "vulkan", "metal", "cpu"] if arch == "auto" else [arch]
     for name in candidates:
+        if not _driver_present(name):
+            if arch != "auto":
+                raise BackendError(
+                    f"backend.arch: {name} is not available on this machine; use arch: cpu or auto")
+            continue
         try:
             started = _try_init(name, precision, threads, quiet)
         except Exception as exc:  # noqa: BLE001 -- a driver that fails to start is "not available"
             started = False
             if arch != "auto":
-                ti.reset()
+                _park()
                 raise BackendError(f"backend.arch: {name} failed to start ({_first_line(exc)}); "
                                    "use arch: cpu or auto") from None
         if not started:
-            ti.reset()
             if arch != "auto":
+                _park()
                 raise BackendError(
                     f"backend.arch: {name} is not available on this machine; use arch: cpu or auto")
+            ti.reset()  # the next candidate's ti.init starts a program again
             continue
         if precision == "f64" and not _supports_f64(name):
-            ti.reset()
             if arch != "auto":
+                _park()
                 raise BackendError(
                     f"backend.precision: {name} has no 64-bit floats here; use precision: f32 or arch: cpu")
+            ti.reset()
             continue
         _current = BackendInfo(name, precision, threads, ".".join(map(str, ti.__version__)), _loop_limit(name))
         _generation += 1
@@ -191,10 +224,11 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
                 probe()
             except Exception as exc:  # noqa: BLE001 -- any failure of the first compile or run
                 _current = None
-                ti.reset()
                 why = f"{name} cannot run the engine's kernels ({_first_line(exc)})"
                 if arch != "auto":
+                    _park()
                     raise BackendError(f"backend.arch: {why}; use arch: cpu or auto") from None
+                ti.reset()
                 print(f"gg-taichi: backend {why}; trying the next backend", file=sys.stderr)
                 continue
         return _current

@@ -39,6 +39,19 @@ def test_unavailable_gpu_is_a_clear_error():
     assert ("ERR backend.arch: cuda is not available" in out) or ("OK cuda" in out)
 
 
+def test_an_absent_gpu_driver_starts_no_taichi_program():
+    """Without libcuda, backend.init('cuda') refuses before ti.init: no CPU fallback program to reset, since a
+    process exiting after ti.reset() crashed in Taichi's teardown (8 of 60 runs of the test above)."""
+    code = ("import taichi as ti\nfrom gg_taichi import backend\nfrom taichi.lang.misc import is_arch_supported\n"
+            "if is_arch_supported(ti.cuda):\n    print('present')\nelse:\n"
+            "    try:\n        backend.init('cuda')\n    except backend.BackendError:\n"
+            "        print('started' if ti.lang.impl.get_runtime().prog is not None else 'none')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    if out[-1] == "present":
+        pytest.skip("this machine has a CUDA driver")
+    assert out[-1] == "none", out
+
+
 def test_auto_falls_back_to_cpu_without_gpu():
     code = "from gg_taichi import backend; print(backend.init('auto').arch)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
