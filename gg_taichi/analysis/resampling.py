@@ -87,8 +87,6 @@ def sigma_level(replicas=None) -> float:
     return t_quantile(1 - 0.0027 / 2, replicas - 1)
 
 
-
-
 def student_t_levels(replicas, face: float, n_tests: int):
     """(face-value level, Student-t level) of the same two-sided coverage as ``face`` sigma of a normal,
     shared (Bonferroni) over ``n_tests``; equal when the error has no replica spread behind it."""

@@ -5,7 +5,8 @@ parameters of a scene), :mod:`.restitution` (eps(v_n)),
 :mod:`.constant` (constant restitution, Eqs. 1-7, S1-S9), :mod:`.viscoelastic`
 (Eqs. S10-S18 and the viscoelastic cooling law), :mod:`.sbm` (underdamped scaled
 Brownian motion, Eqs. 8-9), :mod:`.sbm_transition` (its exact Gaussian transition over a
-finite step), :mod:`.special` (the digamma function of C(beta), without SciPy). Equation numbers refer to the paper and its Supplement.
+finite step), :mod:`.special` (the digamma function of C(beta), without SciPy). Equation
+numbers refer to the paper and its Supplement.
 """
 
 from ..lazy import exports
