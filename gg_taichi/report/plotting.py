@@ -3,13 +3,15 @@ log ticks, plain-text log tick labels), error bars of replica means, and :func:`
 figure calls in forked workers where that is safe, while the caller computes the checks."""
 
 import base64
+import collections
 import functools
 import io
 import math
 import multiprocessing
 import re
 import sys
-from concurrent.futures import ProcessPoolExecutor
+import threading
+from concurrent.futures import Future, ProcessPoolExecutor
 
 import numpy as np
 
@@ -179,6 +181,36 @@ def _add_margin(fig, margin: float) -> bool:
     return True
 
 
+class _BestPlacedOnce:
+    """A ``loc="best"`` legend's offset found once per drawing: matplotlib searches the best place (the data of
+    the whole axes against 9 candidate boxes) every time the offset is asked for, three times for one figure
+    here (the legend's extent and its drawing, then :func:`_placed_outside`): ~0.1 s of a report. The same
+    question (the legend's size, the box it is placed in, the renderer) gets the first answer; anything else
+    is asked anew. Installed on every "best" legend of a figure for one drawing (``with``), then removed."""
+
+    def __init__(self, fig):
+        self._legends = [lg for ax in fig.get_axes() if (lg := ax.get_legend()) is not None
+                         and getattr(lg, "_loc", None) == 0 and callable(getattr(lg, "_findoffset", None))
+                         and getattr(getattr(lg, "_legend_box", None), "_offset", None) == lg._findoffset]
+
+    def __enter__(self):
+        for lg in self._legends:
+            lg._legend_box.set_offset(functools.partial(self._offset, lg, {}))
+        return self
+
+    def __exit__(self, *exc):
+        for lg in self._legends:
+            lg._legend_box.set_offset(lg._findoffset)
+        return False
+
+    @staticmethod
+    def _offset(legend, answers, width, height, xdescent, ydescent, renderer):
+        key = (width, height, xdescent, ydescent, id(renderer), tuple(legend.get_bbox_to_anchor().bounds))
+        if key not in answers:
+            answers[key] = legend._findoffset(width, height, xdescent, ydescent, renderer)
+        return answers[key]
+
+
 def _placed_outside(fig, renderer) -> bool:
     """Whether a legend, title, axis label or text of the drawn figure lies (in part) outside its canvas: one
     drawn wholly past the margin leaves no ink to find. Tick labels sit beside their axes, inside the margin
@@ -235,10 +267,12 @@ def png(fig) -> str:
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     renderer = canvas.get_renderer()
     renderer.mathtext_parser = _mathtext_parser()
-    canvas.draw()
-    rgba = np.asarray(canvas.buffer_rgba())
-    box = ink_box(rgba, round(rcParams["savefig.pad_inches"] * DPI))
-    if box is None or _placed_outside(fig, renderer):
+    with _BestPlacedOnce(fig):
+        canvas.draw()
+        rgba = np.asarray(canvas.buffer_rgba())
+        box = ink_box(rgba, round(rcParams["savefig.pad_inches"] * DPI))
+        outside = box is None or _placed_outside(fig, renderer)
+    if outside:
         return _saved_tight(fig)
     top, bottom, left, right = box
     buf = io.BytesIO()
@@ -286,26 +320,80 @@ def _workers(n_figures: int) -> int:
 
 class Drawing:
     """Figure calls started by :func:`start`: drawing in forked workers while the caller goes on (the checks),
-    or, in-process, when :meth:`result` asks for them."""
+    or, in-process, when :meth:`result` asks for them.
 
-    def __init__(self, plan, pool=None, futures=None):
-        self._plan, self._pool, self._futures = plan, pool, futures
+    The workers are fed one call at a time (each worker's next call is sent as its last one returns), not the
+    whole plan at once: a figure added later (:meth:`add`, the HCS monitor, once the checks measured it) goes
+    to the next free worker instead of the end of the queue, where it was drawn alone while the other worker
+    idled (0.3 s of a 3.3 s report)."""
+
+    def __init__(self, plan, pool=None, workers: int = 0):
+        self._plan, self._pool, self._workers = plan, pool, workers
         self._added = []  # (position in the plan's order, the call or its future)
+        self._futures = [Future() for _ in plan] if pool is not None else None
+        self._queue = collections.deque()  # (future, fn, args) not yet sent to a worker
+        self._lock = threading.Lock()  # the queue, the count in flight and the closing; the pool answers in its thread
+        self._in_flight, self._closed = 0, False
+        if pool is not None:
+            self._queue.extend((f, _draw, (i,)) for i, f in enumerate(self._futures))
+            self._send()
 
     def __len__(self) -> int:
         """The calls of the plan (the added ones not counted)."""
         return len(self._plan)
 
+    def _send(self) -> None:
+        """Send queued calls, first first, until every worker has one; each answer settles its call's future and
+        sends again (in the pool's thread)."""
+        while True:
+            with self._lock:
+                if self._closed or not self._queue or self._in_flight >= self._workers:
+                    return
+                future, fn, args = self._queue.popleft()
+                try:
+                    sent = self._pool.submit(fn, *args)
+                except Exception as exc:  # a broken pool: this call and every queued one fail with its error
+                    failed = [future] + [f for f, _, _ in self._queue]
+                    self._queue.clear()
+                    for f in failed:
+                        f.set_exception(exc)
+                    return
+                self._in_flight += 1
+            sent.add_done_callback(functools.partial(self._settled, future))
+
+    def _settled(self, future, sent) -> None:
+        with self._lock:
+            self._in_flight -= 1
+        if sent.cancelled():
+            future.cancel()
+        elif sent.exception() is not None:
+            future.set_exception(sent.exception())
+        else:
+            future.set_result(sent.result())
+        self._send()
+
     def add(self, at: int, fn, *args) -> None:
-        """One more figure, ``fn(*args)``, placed before the plan's call ``at`` in :meth:`result`: a figure that
-        needs what the caller computes after the workers forked (the HCS monitor). ``fn`` is a module-level
-        function and ``args`` are picklable: a worker gets them by pickle, not by the fork."""
-        call = self._pool.submit(fn, *args) if self._pool is not None else functools.partial(fn, *args)
-        self._added.append((at, call))
+        """One more figure, ``fn(*args)``, placed before the plan's call ``at`` in :meth:`result` and drawn next
+        (by the first worker to be free): a figure that needs what the caller computes after the workers forked
+        (the HCS monitor). ``fn`` is a module-level function and ``args`` are picklable: a worker gets them by
+        pickle, not by the fork."""
+        if self._pool is None:
+            self._added.append((at, functools.partial(fn, *args)))
+            return
+        future = Future()
+        self._added.append((at, future))
+        with self._lock:
+            self._queue.appendleft((future, fn, args))
+        self._send()
 
     def cancel(self) -> None:
         """Drop the figures not yet drawn and let the workers go (the caller failed before asking for them)."""
         if self._pool is not None:
+            with self._lock:
+                self._closed = True
+                for f, _, _ in self._queue:
+                    f.cancel()
+                self._queue.clear()
             self._pool.shutdown(wait=False, cancel_futures=True)
 
     def result(self) -> list[tuple]:
@@ -320,6 +408,7 @@ class Drawing:
             try:
                 results = [f.result() for f in calls]
             finally:
+                self.cancel()  # nothing is left to send; the workers exit
                 self._pool.shutdown()
         out = []
         for r in results:
@@ -331,9 +420,9 @@ class Drawing:
 
 def start(plan, ds=None) -> Drawing:
     """Start the calls of ``plan`` (the same PNG bytes however they are drawn): in forked workers when
-    :func:`_workers` allows, each call its own task so that the workers share them out; ``ds``'s variables are
-    read into memory first, so that no child reads the file behind it. The children are forked here, before
-    the caller starts any thread."""
+    :func:`_workers` allows, each call its own task, a worker's next sent when its last returns; ``ds``'s
+    variables are read into memory first, so that no child reads the file behind it. The children are forked
+    here, before the caller starts any thread."""
     global _PLAN
     n = _workers(len(plan))
     if n == 1:
@@ -344,8 +433,7 @@ def start(plan, ds=None) -> Drawing:
     _PLAN = plan
     try:
         pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"))
-        futures = [pool.submit(_draw, i) for i in range(len(plan))]  # the first submit forks every worker
+        drawing = Drawing(plan, pool, n)  # the first call sent forks every worker
     finally:
         _PLAN = []
-    return Drawing(plan, pool, futures)
-
+    return drawing

@@ -76,6 +76,82 @@ def test_forked_workers_return_the_plans_figures_and_an_added_one_in_order_with_
     assert p.stdout.strip() == "['figure 0', 'figure 1', 'figure 9', 'figure 2', 'figure 3'] True", p.stdout
 
 
+#: workers fed one call at a time: a figure added while both draw goes before the plan's queued calls
+FEED_ORDER = """
+import os, sys, time
+from functools import partial
+from gg_taichi.report import plotting
+
+LOG = sys.argv[1]
+
+def mark(name, seconds):
+    with open(LOG, "a") as f:
+        f.write(name + "\\n")
+    time.sleep(seconds)
+    return name, ""
+
+def die():
+    os._exit(3)
+
+os.environ["GG_TAICHI_REPORT_WORKERS"] = "2"
+plan = [partial(mark, "plan0", 1.0), partial(mark, "plan1", 2.0), partial(mark, "plan2", 0.0), partial(mark, "plan3", 0.0)]
+drawing = plotting.start(plan)
+drawing.add(4, mark, "added", 0.0)  # both workers are drawing: plan0 for a second, plan1 for two
+print(",".join(name for name, _ in drawing.result()))
+print(",".join(open(LOG).read().split()))
+drawing = plotting.start([partial(mark, "a", 0.0), die, partial(mark, "b", 0.5), partial(mark, "c", 0.0)])
+try:
+    drawing.result()
+except Exception as exc:
+    print(type(exc).__name__)
+"""
+
+
+def test_a_figure_added_while_the_workers_draw_is_drawn_next_and_a_dead_worker_fails_the_drawing(tmp_path):
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", FEED_ORDER, str(tmp_path / "log")], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr
+    in_order, started, dead = p.stdout.split()
+    assert in_order == "plan0,plan1,plan2,plan3,added"  # the results keep the plan's order
+    started = started.split(",")
+    assert sorted(started[:2]) == ["plan0", "plan1"] and started[2:] == ["added", "plan2", "plan3"], started
+    assert dead == "BrokenProcessPool"  # an answer, not a hang
+
+
+def test_a_best_placed_legend_is_searched_once_a_drawing_and_drawn_where_matplotlib_places_it(monkeypatch):
+    from matplotlib.legend import Legend
+
+    def two_legends():
+        fig, (a, b) = plotting.new_figure(1, 2, figsize=(6, 3))
+        x = np.geomspace(1, 1e3, 40)
+        a.loglog(x, x, "o", label="rising")
+        a.legend()
+        b.semilogx(x, -np.log(x), "s", label="falling")
+        b.plot(x, 0 * x, label="zero")
+        b.legend(fontsize=7)
+        return fig
+
+    searched, find = [], Legend._find_best_position
+
+    def counted(self, *args):
+        searched.append(self)
+        return find(self, *args)
+
+    monkeypatch.setattr(Legend, "_find_best_position", counted)
+    fig = two_legends()
+    ours = plotting.png(fig)
+    assert len(searched) == 2  # once a legend
+    for ax in fig.get_axes():  # and the legend is matplotlib's own again after the drawing
+        assert ax.get_legend()._legend_box._offset == ax.get_legend()._findoffset
+    monkeypatch.setattr(plotting._BestPlacedOnce, "__enter__", lambda self: self)  # matplotlib's way
+    searched.clear()
+    assert plotting.png(two_legends()) == ours  # the same place: the same bytes
+    assert len(searched) == 6  # matplotlib searches three times a legend in one drawing
+
+
 def _labelled_figure(legend_anchor=None):
     """A log-log figure whose y label reaches past the figure's left edge (as the EB figure's does)."""
     fig, ax = plotting.new_figure(figsize=(4, 3))
