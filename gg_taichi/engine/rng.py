@@ -26,14 +26,17 @@ def _mulhilo(a, m):
 
 @ti.func
 def philox4x32(c0, c1, c2, c3, k0, k1):
-    """Ten Philox rounds: counter (c0..c3), key (k0, k1) -> four u32 words."""
-    for rnd in ti.static(range(10)):
-        if ti.static(rnd > 0):
-            k0 = k0 + ti.u32(PHILOX_W0)
-            k1 = k1 + ti.u32(PHILOX_W1)
+    """Ten Philox rounds: counter (c0..c3), key (k0, k1) -> four u32 words.
+
+    The rounds are a loop of the kernel, not unrolled by ``ti.static``: Taichi transforms a ``ti.func``'s body
+    at every inlining, and ten unrolled rounds (twenty ``_mulhilo``) were a quarter of the AST transform
+    that every start pays. A serial loop: this is only ever called inside a kernel's loop."""
+    for _ in range(10):
         hi0, lo0 = _mulhilo(c0, ti.u32(PHILOX_M0))
         hi1, lo1 = _mulhilo(c2, ti.u32(PHILOX_M1))
         c0, c1, c2, c3 = hi1 ^ c1 ^ k0, lo1, hi0 ^ c3 ^ k1, lo0
+        k0 = k0 + ti.u32(PHILOX_W0)  # the key bumped after the round (after the last: unused)
+        k1 = k1 + ti.u32(PHILOX_W1)
     return c0, c1, c2, c3
 
 

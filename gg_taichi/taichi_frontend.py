@@ -1,0 +1,147 @@
+"""Taichi 1.7.4's Python frontend, made cheaper to repeat (issue 19): used by :mod:`.backend` only.
+
+Taichi transforms a kernel's Python AST on every start, offline cache or not (the cache key hashes the frontend IR
+that the transform produces), and a ``ti.func``'s body again at each place it is inlined. Half of that time went to
+answers that never change within a process:
+
+* the position text of every AST node it visits (``ASTTransformerContext.get_pos_info``: file, line, and the line
+  text-wrapped above a caret line; the IR's debug info and Taichi's error messages), made anew at every visit;
+* ``textwrap`` run on lines that need no wrapping (every source line at each inlining, and each position text);
+* the function's source lines (``inspect.getsourcelines``, which tokenizes the module) at each inlining.
+
+:func:`install` memoizes the first and the third and gives ``textwrap`` a fast path for a line that fits. Each gives
+exactly what Taichi computes (the same strings: the same IR, the same offline-cache keys, the same error messages;
+``tests/test_taichi_frontend.py`` checks them against Taichi's own). The AST transform of a tiny run: 1.6 -> 0.8 s
+(``docs/performance.md``). It replaces private names of Taichi 1.7.4; where one is missing (a fork), that part is
+left as it is.
+"""
+
+from __future__ import annotations
+
+import functools
+import string
+import textwrap
+import types
+
+#: characters a line may hold for :func:`fits_one_line`: printable ASCII; a newline becomes a space
+_PLAIN = frozenset(string.printable) - frozenset("\t\x0b\x0c\r")
+
+_installed = False
+
+
+def fits_one_line(wrapper: textwrap.TextWrapper, text: str) -> list[str] | None:
+    """``wrapper.wrap(text)`` where the text fits one line and holds only plain characters (no tab or other
+    whitespace to expand), under textwrap's defaults but the width; None where that cannot be said so simply.
+
+    Why it is the same: textwrap turns each newline into a space, splits the text into words and runs of spaces,
+    and fills lines; a text no longer than the width fills one line. The spaces that open it are kept, and the
+    trailing run is dropped. A text of spaces only gives no line at all."""
+    w = wrapper
+    if (w.width <= 0 or len(text) > w.width or w.initial_indent or w.subsequent_indent or not w.drop_whitespace
+            or not w.replace_whitespace or w.fix_sentence_endings or w.max_lines is not None
+            or not _PLAIN.issuperset(text)):
+        return None
+    line = text.replace("\n", " ").rstrip(" ")
+    return [line] if line else []
+
+
+class FastTextWrapper(textwrap.TextWrapper):
+    """textwrap's ``TextWrapper`` with :func:`fits_one_line`'s fast path."""
+
+    def wrap(self, text):
+        lines = fits_one_line(self, text)
+        return lines if lines is not None else super().wrap(text)
+
+
+class _TextwrapModule(types.ModuleType):
+    """``textwrap`` as Taichi's ``kernel_impl`` uses it (``fill`` of each source line), with the fast path."""
+
+    def __getattr__(self, name):
+        return getattr(textwrap, name)
+
+    @staticmethod
+    def fill(text, width=70, **kwargs):
+        return "\n".join(FastTextWrapper(width=width, **kwargs).wrap(text))
+
+
+def memoized_position_info(get_pos_info):
+    """``get_pos_info(ctx, node)`` computed once for each different question: the key holds everything Taichi's
+    text depends on (the file, the function's name and line offset, the indent, the node's kind and place, and
+    the text of the source lines it spans)."""
+    answers: dict = {}
+
+    @functools.wraps(get_pos_info)
+    def position_info(self, node):
+        try:
+            first = node.lineno - 1
+            body = getattr(node, "body", None)
+            key = (self.file, self.lineno_offset, self.func.func.__name__, self.indent, type(node).__name__,
+                   node.lineno, node.end_lineno, node.col_offset, node.end_col_offset,
+                   body[0].lineno if isinstance(body, list) and body else None,
+                   tuple(self.src[first:max(node.end_lineno, node.lineno)]))
+        except (AttributeError, TypeError):  # not a node or a context of the kind Taichi 1.7.4 has
+            return get_pos_info(self, node)
+        text = answers.get(key)
+        if text is None:
+            text = answers[key] = get_pos_info(self, node)
+        return text
+
+    return position_info
+
+
+def memoized_source(getsourcefile, getsourcelines):
+    """``(getsourcefile, getsourcelines)`` answered once for each function; the lines are a new list each time
+    (the caller may change its own)."""
+    files: dict = {}
+    lines: dict = {}
+
+    def sourcefile(obj):
+        try:
+            return files[obj]
+        except KeyError:
+            files[obj] = answer = getsourcefile(obj)
+            return answer
+        except TypeError:  # unhashable
+            return getsourcefile(obj)
+
+    def sourcelines(obj):
+        try:
+            src, start = lines[obj]
+        except KeyError:
+            src, start = getsourcelines(obj)
+            lines[obj] = (tuple(src), start)
+        except TypeError:
+            return getsourcelines(obj)
+        return list(src), start
+
+    return sourcefile, sourcelines
+
+
+def install() -> bool:
+    """Put the memos and the fast path in place (once a process; before any kernel is compiled, or after: each
+    answers as Taichi would). False if this Taichi has none of the names replaced."""
+    global _installed
+    if _installed:
+        return True
+    try:
+        from taichi.lang import kernel_impl
+        from taichi.lang.ast import ast_transformer_utils as utils
+    except ImportError:
+        return False
+    done = False
+    context = getattr(utils, "ASTTransformerContext", None)
+    if context is not None and callable(getattr(context, "get_pos_info", None)):
+        context.get_pos_info = memoized_position_info(context.get_pos_info)
+        done = True
+    if getattr(utils, "TextWrapper", None) is textwrap.TextWrapper:
+        utils.TextWrapper = FastTextWrapper
+        done = True
+    if getattr(kernel_impl, "textwrap", None) is textwrap:
+        kernel_impl.textwrap = _TextwrapModule("textwrap")
+        done = True
+    if callable(getattr(kernel_impl, "getsourcefile", None)) and callable(getattr(kernel_impl, "getsourcelines", None)):
+        kernel_impl.getsourcefile, kernel_impl.getsourcelines = memoized_source(kernel_impl.getsourcefile,
+                                                                                kernel_impl.getsourcelines)
+        done = True
+    _installed = done
+    return done

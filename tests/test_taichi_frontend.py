@@ -1,0 +1,142 @@
+"""taichi_frontend: each memo and the fast path give what Taichi 1.7.4 computes itself."""
+
+import ast
+import glob
+import inspect
+import os
+import random
+import subprocess
+import sys
+import textwrap
+import types
+
+from gg_taichi import taichi_frontend as tf
+
+ENGINE = os.path.join(os.path.dirname(tf.__file__), "engine")
+
+
+def _source_lines():
+    lines = []
+    for path in sorted(glob.glob(os.path.join(ENGINE, "*.py"))):
+        with open(path, encoding="utf8") as f:
+            lines += f.read().splitlines(keepends=True)
+    return lines
+
+
+def test_a_line_that_fits_is_wrapped_as_textwrap_wraps_it():
+    rng = random.Random(11)
+    texts = _source_lines()
+    texts += [t.rstrip("\n") for t in texts]
+    texts += ["", " ", "   ", "\n", "x", "  x  ", "a\nb", " " * 80, "y" * 80, "y" * 81, "caf\u00e9", "a\tb", "a\rb"]
+    texts += ["".join(rng.choice(" ^ab-.,(\t\n\u00a0") for _ in range(rng.randint(0, 100))) for _ in range(3000)]
+    texts += [" " * c + "^" * w + " " * t for c, w, t in ((rng.randint(0, 70), rng.randint(0, 30), rng.randint(0, 9))
+                                                          for _ in range(1000))]
+    fast = 0
+    for width in (80, 9999, 12):
+        for kwargs in ({}, {"tabsize": 4}):
+            reference = textwrap.TextWrapper(width=width, **kwargs)
+            for text in texts:
+                lines = tf.fits_one_line(reference, text)
+                if lines is not None:
+                    fast += 1
+                    assert lines == reference.wrap(text), (width, text)
+                assert tf.FastTextWrapper(width=width, **kwargs).wrap(text) == reference.wrap(text), (width, text)
+            assert tf._TextwrapModule("textwrap").fill(texts[0], width=width, **kwargs) == textwrap.fill(
+                texts[0], width=width, **kwargs)
+    assert fast > len(texts)  # the fast path serves most lines (every engine line at width 9999)
+    # where textwrap's other options change the answer, the fast path stands aside
+    for kwargs in ({"initial_indent": "> "}, {"drop_whitespace": False}, {"fix_sentence_endings": True},
+                   {"max_lines": 1}, {"replace_whitespace": False}):
+        assert tf.fits_one_line(textwrap.TextWrapper(width=80, **kwargs), "a b. c  ") is None
+
+
+def _context(src_text, start_lineno=1):
+    from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
+
+    def some_func():
+        pass
+
+    src = src_text.splitlines()
+    return ASTTransformerContext(func=types.SimpleNamespace(func=some_func), src=src, start_lineno=start_lineno,
+                                 file="/somewhere/module.py")
+
+
+def test_the_position_text_of_every_node_is_taichis_own_and_follows_the_source_it_quotes():
+    from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
+
+    taichi_own = getattr(ASTTransformerContext.get_pos_info, "__wrapped__", ASTTransformerContext.get_pos_info)
+    memo = tf.memoized_position_info(taichi_own)
+    from gg_taichi.engine import cells, prediction
+
+    checked = 0
+    for module in (cells, prediction):
+        src_text = textwrap.dedent(inspect.getsource(module))
+        for start in (1, 40):
+            ctx = _context(src_text, start)
+            for node in ast.walk(ast.parse(src_text)):
+                if isinstance(node, (ast.stmt, ast.expr)):
+                    want = taichi_own(ctx, node)
+                    assert memo(ctx, node) == want and memo(ctx, node) == want  # the first answer, then the memo's
+                    checked += 1
+    assert checked > 1000
+    # the same place in another text: another answer (the key holds the quoted lines)
+    a, b = _context("x = 1 + 2\n"), _context("y = 3 * 4\n")
+    node_a, node_b = ast.parse("x = 1 + 2").body[0], ast.parse("y = 3 * 4").body[0]
+    assert memo(a, node_a) != memo(b, node_b) and memo(b, node_b) == taichi_own(b, node_b)
+
+
+def test_the_source_of_a_function_is_read_once_and_handed_out_as_a_new_list():
+    calls = []
+
+    def lines_of(obj):
+        calls.append(obj)
+        return inspect.getsourcelines(obj)
+
+    sourcefile, sourcelines = tf.memoized_source(inspect.getsourcefile, lines_of)
+    first = sourcelines(_context)
+    first[0].clear()  # the caller's list is its own
+    again = sourcelines(_context)
+    assert again == inspect.getsourcelines(_context) and len(calls) == 1
+    assert sourcefile(_context) == inspect.getsourcefile(_context) == __file__
+
+
+#: a kernel with a mistake, compiled in a fresh interpreter with or without the memos
+_COMPILE_ERROR = """
+import os, taichi as ti
+from gg_taichi import taichi_frontend
+if os.environ["MEMO"] == "1":
+    assert taichi_frontend.install()
+ti.init(arch=ti.cpu, offline_cache=False, log_level=ti.ERROR)
+x = ti.field(ti.f64, shape=4)
+
+@ti.func
+def helper(i):
+    return x[i] * 2.0 + undefined_name
+
+@ti.kernel
+def k() -> ti.f64:
+    s = 0.0
+    for i in range(4):
+        s += helper(i)
+    return s
+
+try:
+    k()
+except Exception as exc:
+    print(repr(str(exc)))
+"""
+
+
+def _compile_error(script, memo: str) -> str:
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, MEMO=memo))
+    assert p.returncode == 0, p.stderr
+    return p.stdout.strip().splitlines()[-1]
+
+
+def test_taichis_compile_error_is_the_same_with_the_memos(tmp_path):
+    script = tmp_path / "kernel_with_a_mistake.py"  # a file: Taichi reads a kernel's source from it
+    script.write_text(_COMPILE_ERROR)
+    taichis = _compile_error(script, "0")
+    assert _compile_error(script, "1") == taichis
+    assert "undefined_name" in taichis and "^" in taichis and "line 11" in taichis  # the quoted line, its caret
