@@ -20,6 +20,7 @@ dataset (a run never overwrites other files), and its folder must be writable.
 """
 
 import argparse
+import atexit
 import os
 import signal
 import sys
@@ -110,18 +111,26 @@ def _report(args, leave: bool = False) -> int:
     return code
 
 
-def _may_leave() -> bool:
+def _may_leave(taichi: bool = False) -> bool:
     """Whether the process may end without its teardown: no Taichi runtime (whose exit writes the offline
-    cache), and no profiler, tracer or coverage, which write their results at exit."""
-    return ("taichi" not in sys.modules and "coverage" not in sys.modules
-            and sys.getprofile() is None and sys.gettrace() is None)
+    cache) unless ``taichi`` (:func:`_leave` stops it first), no Dask client, and no profiler, tracer or
+    coverage, which write their results at exit."""
+    return ((taichi or "taichi" not in sys.modules) and "coverage" not in sys.modules
+            and "distributed" not in sys.modules and sys.getprofile() is None and sys.gettrace() is None)
 
 
-def _leave(code: int) -> None:
+def _leave(code: int, taichi: bool = False) -> None:
     """End the process now, without the interpreter's teardown: freeing matplotlib's and NumPy's modules
-    and objects took ~0.3 s of a 4 s report. Only for a command whose outputs are all written, renamed and
-    closed (the report's are, by ``atomic_write``), run as the process itself (:func:`main` with argv None),
-    and where :func:`_may_leave`."""
+    and objects took ~0.3 s of a 4 s report, and Taichi's modules and runtime ~0.2 s of a 3.6 s tiny run.
+    Only for a command whose outputs are all written, renamed and closed (the report's are, by
+    ``atomic_write``; a run's datasets are renamed into place), run as the process itself (:func:`main` with
+    argv None), and where :func:`_may_leave`. ``taichi``: Taichi is stopped first (its program's finalize
+    writes the kernels compiled into the offline cache), then the exit handlers run (Taichi's temporary files)."""
+    if taichi:
+        backend = sys.modules.get("gg_taichi.backend")
+        if backend is not None:
+            backend.shutdown()
+        atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
@@ -138,8 +147,8 @@ def main(argv=None, restart: bool | None = None) -> int:
     """The command line; argv None: ``sys.argv``, and the process is the command itself.  restart: ``run``
     may restart Taichi between specs, which frees every Taichi object of the process
     (``harness.tasks.prepare_backend``): the default allows it only to the command itself (argv None), not to
-    Python code that calls main() with its own objects alive. ``report`` as the command itself ends the
-    process once its files are written (``_leave``): Python code calls main() with an argv."""
+    Python code that calls main() with its own objects alive. ``report`` and ``run`` as the command itself end
+    the process once their files are written (``_leave``): Python code calls main() with an argv."""
     parser = _parser()
     args, rest = parser.parse_known_args(argv)
     if args.command == "bench":
@@ -159,8 +168,11 @@ def main(argv=None, restart: bool | None = None) -> int:
 
     try:
         if args.command == "run":
-            return _run([specs.load_spec(path) for path in args.spec], args,
+            code = _run([specs.load_spec(path) for path in args.spec], args,
                         sys.argv[1:] if argv is None else list(argv), argv is None if restart is None else restart)
+            if argv is None and _may_leave(taichi=True):
+                _leave(code, taichi=True)
+            return code
         spec = specs.load_spec(args.spec)
     except specs.SpecError as exc:
         return _fail(str(exc))

@@ -91,8 +91,42 @@ def test_the_report_leaves_without_teardown_only_where_nothing_needs_the_exit(mo
         monkeypatch.delitem(sys.modules, "coverage")
         monkeypatch.setitem(sys.modules, "taichi", sys)
         assert not cli._may_leave()
+        assert cli._may_leave(taichi=True)  # the run command stops Taichi itself before it leaves
+        monkeypatch.setitem(sys.modules, "distributed", sys)
+        assert not cli._may_leave(taichi=True)  # a Dask client's exit is its own
     finally:
         sys.settrace(previous_trace)
+
+
+#: gg-taichi run in a fresh interpreter: an exit handler, and an object that says when the module teardown frees it
+_RUN_PROBE = ("import atexit, sys; from gg_taichi import cli; "
+              "atexit.register(lambda: print('exit handlers', flush=True)); "
+              "Freed = type('Freed', (), {{'__del__': lambda self: print('teardown', flush=True)}}); freed = Freed(); "
+              "sys.argv = ['gg-taichi', 'run', {spec!r}, '-o', {out!r}, '--no-progress']; "
+              "rc = cli.main({argv}); print('returned', rc, flush=True)")
+
+
+def test_the_run_command_leaves_without_teardown_once_its_dataset_is_written_and_its_kernels_cached(tmp_path):
+    """The command's own process (argv None) stops Taichi, whose program writes the kernels it compiled into the
+    offline cache, runs the exit handlers and ends by os._exit: no module teardown. main() called with its own
+    argv returns its code, and the interpreter's exit goes on as usual."""
+    import os
+
+    import netCDF4
+
+    spec, cache = write(tmp_path, GOOD), tmp_path / "cache"
+    for i, (argv, expected) in enumerate((("None", ["exit handlers"]),
+                                         ("sys.argv[1:]", ["returned 0", "exit handlers", "teardown"]))):
+        out = tmp_path / f"run-{i}.nc"
+        p = subprocess.run([sys.executable, "-c", _RUN_PROBE.format(spec=str(spec), out=str(out), argv=argv)],
+                           capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL,
+                           env=dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=str(cache)))
+        assert p.returncode == 0, p.stderr
+        assert [line for line in p.stdout.splitlines() if not line.startswith("[Taichi]")] == expected, p.stdout
+        with netCDF4.Dataset(out) as ds:
+            assert ds.variables["temperature"][:].size > 0
+        if i == 0:  # the kernels of the run that left are in the cache
+            assert len(list(cache.glob("*.tic"))) >= 5 and (cache / "ticache.tcb").exists(), list(cache.iterdir())
 
 
 def test_check_ok(tmp_path):
