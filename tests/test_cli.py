@@ -63,14 +63,15 @@ def test_readme_python_example_runs_as_written():
 
 
 def test_the_report_leaves_without_teardown_only_where_nothing_needs_the_exit(monkeypatch):
-    """cli._may_leave: no Taichi runtime (its exit writes the offline cache), no profiler, tracer or coverage
-    (they write their results at exit)."""
+    """cli._may_leave: no Taichi runtime (its exit writes the offline cache) unless the command stops it, no
+    Dask client, no profiler, tracer or coverage (they write their results at exit)."""
     import cProfile
 
     from gg_taichi import cli
 
     monkeypatch.delitem(sys.modules, "taichi", raising=False)
     monkeypatch.delitem(sys.modules, "coverage", raising=False)
+    monkeypatch.delitem(sys.modules, "distributed", raising=False)  # the Dask tests may have loaded it
     previous_trace = sys.gettrace()  # a debugger or coverage of this very test run: set aside for the test
     sys.settrace(None)
     try:
