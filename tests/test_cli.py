@@ -99,34 +99,39 @@ def test_the_report_leaves_without_teardown_only_where_nothing_needs_the_exit(mo
         sys.settrace(previous_trace)
 
 
-#: gg-taichi run in a fresh interpreter: an exit handler, and an object that says when the module teardown frees it
-_RUN_PROBE = ("import atexit, sys; from gg_taichi import cli; "
-              "atexit.register(lambda: print('exit handlers', flush=True)); "
-              "Freed = type('Freed', (), {{'__del__': lambda self: print('teardown', flush=True)}}); freed = Freed(); "
-              "sys.argv = ['gg-taichi', 'run', {spec!r}, '-o', {out!r}, '--no-progress']; "
-              "rc = cli.main({argv}); print('returned', rc, flush=True)")
+def _run_probe(argv: str, cache: str | None) -> background.Job:
+    """gg-taichi run in a fresh interpreter, with an exit handler and an object that says when the module teardown
+    frees it; ``cache``: its own offline cache."""
+    code = ("import atexit, os, sys; "
+            + (f"os.environ['TI_OFFLINE_CACHE_FILE_PATH'] = {cache!r}; " if cache else "")
+            + "from gg_taichi import cli; "
+            "atexit.register(lambda: print('exit handlers', flush=True)); "
+            "Freed = type('Freed', (), {'__del__': lambda self: print('teardown', flush=True)}); freed = Freed(); "
+            "sys.argv = ['gg-taichi', 'run', '{dir}/spec.yaml', '-o', '{dir}/run.nc', '--no-progress']; "
+            f"rc = cli.main({argv}); print('returned', rc, flush=True)")
+    return background.argv(sys.executable, "-c", code, files={"spec.yaml": GOOD}, timeout=300)
 
 
+#: the run command as the process itself (a cold compile into its own cache), and main() called from code
+LEAVE_JOBS = {"run-leaves": _run_probe("None", "{dir}/cache"), "run-returns": _run_probe("sys.argv[1:]", None)}
+
+
+@pytest.mark.background(*LEAVE_JOBS)
 def test_the_run_command_leaves_without_teardown_once_its_dataset_is_written_and_its_kernels_cached(tmp_path):
     """The command's own process (argv None) stops Taichi, whose program writes the kernels it compiled into the
     offline cache, runs the exit handlers and ends by os._exit: no module teardown. main() called with its own
     argv returns its code, and the interpreter's exit goes on as usual."""
-    import os
-
     import netCDF4
 
-    spec, cache = write(tmp_path, GOOD), tmp_path / "cache"
-    for i, (argv, expected) in enumerate((("None", ["exit handlers"]),
-                                         ("sys.argv[1:]", ["returned 0", "exit handlers", "teardown"]))):
-        out = tmp_path / f"run-{i}.nc"
-        p = subprocess.run([sys.executable, "-c", _RUN_PROBE.format(spec=str(spec), out=str(out), argv=argv)],
-                           capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL,
-                           env=dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=str(cache)))
-        assert p.returncode == 0, p.stderr
-        assert [line for line in p.stdout.splitlines() if not line.startswith("[Taichi]")] == expected, p.stdout
-        with netCDF4.Dataset(out) as ds:
+    for name, expected in (("run-leaves", ["exit handlers"]),
+                           ("run-returns", ["returned 0", "exit handlers", "teardown"])):
+        done = background.result(name, JOBS[name], tmp_path / name)
+        assert done.returncode == 0, done.stderr
+        assert [line for line in done.stdout.splitlines() if not line.startswith("[Taichi]")] == expected, done.stdout
+        with netCDF4.Dataset(done.folder / "run.nc") as ds:
             assert ds.variables["temperature"][:].size > 0
-        if i == 0:  # the kernels of the run that left are in the cache
+        if name == "run-leaves":  # the kernels of the run that left are in its cache
+            cache = done.folder / "cache"
             assert len(list(cache.glob("*.tic"))) >= 5 and (cache / "ticache.tcb").exists(), list(cache.iterdir())
 
 
@@ -263,7 +268,8 @@ SEVERAL = {
 JOBS = {"run-several": background.argv(*_CLI, "run", *(f"{{dir}}/{n}" for n in SEVERAL), "--out-dir", "{dir}/many",
                                        "--no-progress", files=SEVERAL, timeout=300),
         "run-alone": background.argv(*_CLI, "run", "{dir}/good.yaml", "-o", "{dir}/alone.nc", "--no-progress",
-                                     files={"good.yaml": GOOD}, timeout=300)}
+                                     files={"good.yaml": GOOD}, timeout=300),
+        **LEAVE_JOBS}
 
 
 @pytest.mark.background("run-several", "run-alone")
