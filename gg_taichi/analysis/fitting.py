@@ -171,9 +171,9 @@ def fit_curve(
     if ys.size < p0.size:
         raise ValueError(f"{ys.size} usable points for {p0.size} parameters")
     w = 1.0 / sigma if sigma is not None else 1.0
-    popt, jac, _ = least_squares(lambda p: (model(xs, *p) - ys) * w, p0, *bounds, max_evaluations=max_evaluations)
+    popt, resid, jac, _ = least_squares(lambda p: (model(xs, *p) - ys) * w, p0, *bounds,
+                                        max_evaluations=max_evaluations)
     pcov = covariance(jac)
-    resid = (model(xs, *popt) - ys) * w
     if sigma is not None:
         chi2 = float(resid @ resid)
     else:

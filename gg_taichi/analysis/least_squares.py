@@ -51,8 +51,8 @@ def _jacobian(fun, x, f0, lo, hi, central=False):
 
 def least_squares(residuals: Callable[[np.ndarray], np.ndarray], p0, lower=-np.inf, upper=np.inf, *,
                   max_evaluations: int | None = None, ftol: float = 1e-12, xtol: float = 1e-12, gtol: float = 1e-12):
-    """``(p, jac, evaluations)``: the ``p`` minimising ``sum residuals(p)**2`` within the bounds, from ``p0``
-    (clipped into them), and the Jacobian of the residuals there (shape ``(n, k)``). Stops when a step lowers
+    """``(p, r, jac, evaluations)``: the ``p`` minimising ``sum residuals(p)**2`` within the bounds, from ``p0``
+    (clipped into them), the residuals there ``r`` (shape ``(n,)``) and their Jacobian (shape ``(n, k)``). Stops when a step lowers
     the sum by less than ``ftol`` of it, is shorter than ``xtol`` of ``|p|``, or the gradient of the free
     parameters is below ``gtol`` of the sum. Where no damped step lowers the sum but the gradient is not
     small, the forward-difference Jacobian is too coarse: the fit goes on with central differences. Raises
@@ -117,7 +117,7 @@ def least_squares(residuals: Callable[[np.ndarray], np.ndarray], p0, lower=-np.i
         p, r, cost = p_new, r_new, cost_new
         if small_gain or small_step:
             break
-    return p, _jacobian(fun, p, r, lo, hi, central), count[0]
+    return p, r, _jacobian(fun, p, r, lo, hi, central), count[0]
 
 
 def covariance(jac: np.ndarray) -> np.ndarray:

@@ -29,7 +29,8 @@ def _cost(model, p, x, y, sigma):
 def test_the_optimum_and_covariance_of_curve_fit(bounds, seed):
     y = _decay(X, 2.0, 0.7, 0.3) + np.random.default_rng(seed).normal(size=X.size) * SIGMA
     ref, ref_cov = curve_fit(_decay, X, y, p0=[1, 1, 0], sigma=SIGMA, absolute_sigma=True, bounds=bounds)
-    p, jac, evaluations = least_squares(lambda q: (_decay(X, *q) - y) / SIGMA, [1, 1, 0], *bounds)
+    p, r, jac, evaluations = least_squares(lambda q: (_decay(X, *q) - y) / SIGMA, [1, 1, 0], *bounds)
+    assert np.array_equal(r, (_decay(X, *p) - y) / SIGMA)  # the residuals at the optimum, as returned
     err = np.sqrt(np.diag(ref_cov))
     assert np.max(np.abs(p - ref) / err) < 1e-4  # curve_fit stops at ftol = 1e-8 of the sum
     assert _cost(_decay, p, X, y, SIGMA) <= _cost(_decay, ref, X, y, SIGMA) * (1 + 1e-12)
@@ -43,7 +44,7 @@ def test_a_parameter_held_at_its_bound():
     box = ([0.0, 0.0, 0.0], [10.0, 10.0, 1.0])
     for p0 in ([1, 1, 0.1], [1, 1, 0.0]):  # from inside, and from on the bound
         ref, _ = curve_fit(_decay, X, y, p0=p0, sigma=SIGMA, absolute_sigma=True, bounds=box)
-        p, _, _ = least_squares(lambda q: (_decay(X, *q) - y) / SIGMA, p0, *box)
+        p, _, _, _ = least_squares(lambda q: (_decay(X, *q) - y) / SIGMA, p0, *box)
         assert p[2] == 0.0 and abs(ref[2]) < 1e-12
         np.testing.assert_allclose(p[:2], ref[:2], rtol=1e-5)
         assert _cost(_decay, p, X, y, SIGMA) <= _cost(_decay, ref, X, y, SIGMA) * (1 + 1e-12)
@@ -77,7 +78,7 @@ def test_without_errors_the_covariance_is_scaled_by_the_residuals():
 
 def test_a_hard_valley_and_the_errors():
     """Rosenbrock's valley as residuals (10 (y - x^2), 1 - x): the minimum (1, 1) from (-1.2, 1)."""
-    p, _, _ = least_squares(lambda q: np.array([10 * (q[1] - q[0] ** 2), 1 - q[0]]), [-1.2, 1.0])
+    p, _, _, _ = least_squares(lambda q: np.array([10 * (q[1] - q[0] ** 2), 1 - q[0]]), [-1.2, 1.0])
     np.testing.assert_allclose(p, [1.0, 1.0], atol=1e-9)
     with pytest.raises(RuntimeError, match="did not converge in 5 evaluations"):
         least_squares(lambda q: np.array([10 * (q[1] - q[0] ** 2), 1 - q[0]]), [-1.2, 1.0], max_evaluations=5)
