@@ -22,6 +22,10 @@ import taichi as ti
 
 from . import taichi_frontend
 
+# Taichi's frontend without its repeated work (the same IR, half the AST transform's time), in place before the
+# engine's modules decorate their kernels: this installs Python memos only and starts no runtime
+taichi_frontend.install()
+
 __all__ = ["ti", "init", "current", "generation", "shutdown", "BackendError", "BackendInfo", "ARCHES", "advise_huge_pages"]
 
 ARCHES = ("auto", "cpu", "cuda", "vulkan", "metal")
@@ -190,7 +194,6 @@ def init(arch: str = "cpu", precision: str = "f64", threads: int | None = None,
                 "one process serves one backend (start a new process for another)")
         return _current
     threads = threads if threads is not None else _env_threads()
-    taichi_frontend.install()  # Taichi's AST transform without its repeated work: the same IR, half the time
     candidates = ["cuda", "vulkan", "metal", "cpu"] if arch == "auto" else [arch]
     for name in candidates:
         if not _driver_present(name):

@@ -9,7 +9,12 @@ answers that never change within a process:
 * ``textwrap`` run on lines that need no wrapping (every source line at each inlining, and each position text);
 * the function's source lines (``inspect.getsourcelines``, which tokenizes the module) at each inlining.
 
-:func:`install` memoizes the first and the third and gives ``textwrap`` a fast path for a line that fits. Each gives
+And at import, each ``ti.func`` and ``ti.kernel`` decoration asks whether it stands in a class body
+(``kernel_impl._inside_class``) through ``inspect.getframeinfo``, whose ``getmodule`` scans every loaded module:
+~1 ms a decoration, 0.1-0.15 s of the engine's import.
+
+:func:`install` memoizes the first and the third, gives ``textwrap`` a fast path for a line that fits, and answers
+the class-body question from the decorating frame's own line (:func:`fast_inside_class`). Each gives
 exactly what Taichi computes (the same strings: the same IR, the same offline-cache keys, the same error messages;
 ``tests/test_taichi_frontend.py`` checks them against Taichi's own). The AST transform of a tiny run: 1.6 -> 0.8 s
 (``docs/performance.md``). It replaces private names of Taichi 1.7.4; where one is missing (a fork), that part is
@@ -19,7 +24,11 @@ left as it is.
 from __future__ import annotations
 
 import functools
+import itertools
+import linecache
+import os
 import string
+import sys
 import textwrap
 import types
 
@@ -117,9 +126,67 @@ def memoized_source(getsourcefile, getsourcelines):
     return sourcefile, sourcelines
 
 
+#: :func:`_current_line`'s answer where only Taichi's own path can say (no source file on disk)
+_ASK_TAICHI = object()
+
+
+def _current_line(frame):
+    """The line ``inspect.getframeinfo(frame)[3][0]`` gives (None where it gives no lines), read as it reads it,
+    without its ``getmodule`` (a scan of every loaded module; it only picks the globals that a lazy source loader
+    would need, and the file here is on disk or has a ``<...>`` name, which no loader serves); :data:`_ASK_TAICHI`
+    where the source is elsewhere."""
+    code = frame.f_code
+    file = code.co_filename
+    if file.startswith("<") and file.endswith(">"):
+        # a frozen module's frame (importlib's, above a module-level decoration) or a string's: linecache gives no
+        # lines for such a name unless something registered them (or replaced linecache.getlines, as doctest does)
+        if file not in linecache.cache and getattr(linecache.getlines, "__module__", None) == "linecache":
+            return None
+        return _ASK_TAICHI
+    if not file.endswith(".py") or not os.path.exists(file):
+        return _ASK_TAICHI
+    linecache.checkcache(file)
+    lines = linecache.getlines(file)
+    if not lines:  # findsource: "could not get source code"
+        return None
+    if code.co_firstlineno - 1 > 0 and code.co_firstlineno - 1 >= len(lines):  # findsource: "out of bounds"
+        return None
+    # getframeinfo's line: the first line of the instruction running now (Python 3.11+: co_positions), else f_lineno
+    lineno = None
+    if frame.f_lasti >= 0 and hasattr(code, "co_positions"):
+        lineno = next(itertools.islice(code.co_positions(), frame.f_lasti // 2, None), (None,))[0]
+    if lineno is None:
+        lineno = frame.f_lineno
+    return lines[max(0, min(lineno - 1, len(lines) - 1))]
+
+
+def fast_inside_class(inside_class, patterns):
+    """``kernel_impl._inside_class(level)``: whether the frame ``level`` up from it runs a class body, by the
+    statement it runs (``patterns``: Taichi's regular expressions), the same answer as ``inside_class``; where the
+    source is not on disk, ``inside_class`` itself answers."""
+
+    @functools.wraps(inside_class)
+    def _inside_class(level_of_class_stackframe):
+        try:
+            frame = sys._getframe(level_of_class_stackframe)
+        except ValueError:
+            return False  # Taichi's: any error, not inside a class
+        line = _current_line(frame)
+        del frame
+        if line is _ASK_TAICHI:
+            return inside_class(level_of_class_stackframe + 1)  # one frame deeper: this one
+        if line is None:
+            return False
+        first = line.strip()
+        return any(p.match(first) for p in patterns)
+
+    return _inside_class
+
+
 def install() -> bool:
-    """Put the memos and the fast path in place (once a process; before any kernel is compiled, or after: each
-    answers as Taichi would). False if this Taichi has none of the names replaced."""
+    """Put the memos and the fast paths in place (once a process; :mod:`.backend` does it at its import, before the
+    engine's modules decorate their kernels; later only costs those that came before). Each answers as Taichi
+    would. False if this Taichi has none of the names replaced."""
     global _installed
     if _installed:
         return True
@@ -142,6 +209,10 @@ def install() -> bool:
     if callable(getattr(kernel_impl, "getsourcefile", None)) and callable(getattr(kernel_impl, "getsourcelines", None)):
         kernel_impl.getsourcefile, kernel_impl.getsourcelines = memoized_source(kernel_impl.getsourcefile,
                                                                                 kernel_impl.getsourcelines)
+        done = True
+    patterns = getattr(kernel_impl, "_KERNEL_CLASS_STACKFRAME_STMT_RES", None)
+    if callable(getattr(kernel_impl, "_inside_class", None)) and patterns and sys.version_info >= (3, 11):
+        kernel_impl._inside_class = fast_inside_class(kernel_impl._inside_class, tuple(patterns))
         done = True
     _installed = done
     return done

@@ -140,3 +140,118 @@ def test_taichis_compile_error_is_the_same_with_the_memos(tmp_path):
     taichis = _compile_error(script, "0")
     assert _compile_error(script, "1") == taichis
     assert "undefined_name" in taichis and "^" in taichis and "line 11" in taichis  # the quoted line, its caret
+
+
+#: decorations of every kind, each asked both ways (Taichi's own ``_inside_class`` and the fast one) in a fresh
+#: interpreter; the fast one must give Taichi's answer every time
+_CLASS_BODY = '''
+import json, linecache, sys
+import taichi as ti
+import taichi.lang.kernel_impl as ki
+
+taichis = ki._inside_class  # before gg_taichi's backend installs the fast one
+import gg_taichi.backend  # noqa: F401  (installs it)
+
+fast = ki._inside_class
+assert fast is not taichis and fast.__wrapped__ is taichis
+answers = []
+
+
+def both(level_of_class_stackframe):
+    a, b = taichis(level_of_class_stackframe + 1), fast(level_of_class_stackframe + 1)  # one frame deeper: this one
+    answers.append([a, b])
+    return a
+
+
+ki._inside_class = both
+parts = {}
+
+
+def part(name, start):
+    parts[name] = answers[start:]
+    del answers[:]
+
+
+import gg_taichi.engine, gg_taichi.sbm.model  # noqa: E401,F401,E402  the engine's own decorations
+part("engine", 0)
+sys.path.insert(0, sys.argv[1])
+import decorated  # noqa: F401,E402  (the file below: module, class-body, method and local decorations)
+part("file", 0)
+
+SOURCE = open(sys.argv[1] + "/decorated.py").read()
+
+
+def run_as(name):
+    try:
+        exec(compile(SOURCE, name, "exec"), {})
+    except ti.TaichiSyntaxError:  # a class-body kernel taken for a free one: its self unannotated (Taichi's own)
+        pass
+
+
+run_as("<string>")  # no lines for this name: both say False
+part("<string>", 0)
+linecache.cache["<cell-1>"] = (len(SOURCE), None, SOURCE.splitlines(True), "<cell-1>")  # as IPython registers cells
+run_as("<cell-1>")
+part("<cell-1>", 0)
+run_as(sys.argv[1] + "/gone.py")  # a .py file that is not on disk
+part("gone.py", 0)
+print(json.dumps(parts))
+'''
+
+_DECORATED = '''
+import taichi as ti
+
+
+@ti.func
+def at_module(x):
+    return x
+
+
+@ti.data_oriented
+class Oriented:
+    @ti.kernel
+    def kernel(self) -> ti.i32:
+        return 1
+
+    @ti.func
+    def method(self, x):
+        return x
+
+    by_call = ti.func(at_module)
+
+
+class Plain:
+    @ti.func
+    def method(self, x):
+        return x
+
+
+def local():
+    @ti.func
+    def inner(x):
+        return x
+
+    return inner
+
+
+local()
+'''
+
+
+def test_the_class_body_question_gets_taichis_answer(tmp_path):
+    (tmp_path / "decorated.py").write_text(_DECORATED)
+    script = tmp_path / "ask_both.py"
+    script.write_text(_CLASS_BODY)
+    p = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    import json
+
+    parts = json.loads(p.stdout.strip().splitlines()[-1])
+    assert {k: [a for a in v if a[0] != a[1]] for k, v in parts.items()} == {k: [] for k in parts}
+    taichis = {k: [a[0] for a in v] for k, v in parts.items()}
+    # module level, then Oriented's kernel, method and ti.func(...) call, Plain's method, the local function
+    assert taichis["file"] == [False, True, True, True, True, False]
+    assert taichis["<cell-1>"] == taichis["file"]  # registered lines are read as Taichi reads them
+    # no source: the module's function, then the kernel taken for a free one (Taichi stops the file there)
+    assert taichis["<string>"] == taichis["gone.py"] == [False, False]
+    assert True in taichis["engine"] and False in taichis["engine"]  # the engine's classes and its free functions
