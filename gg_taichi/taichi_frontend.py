@@ -171,7 +171,10 @@ def fast_inside_class(inside_class, patterns):
             frame = sys._getframe(level_of_class_stackframe)
         except ValueError:
             return False  # Taichi's: any error, not inside a class
-        line = _current_line(frame)
+        try:
+            line = _current_line(frame)
+        except Exception:  # whatever went wrong here, Taichi's own path answers
+            line = _ASK_TAICHI
         del frame
         if line is _ASK_TAICHI:
             return inside_class(level_of_class_stackframe + 1)  # one frame deeper: this one
