@@ -18,9 +18,11 @@ import os
 import sys
 from dataclasses import dataclass
 
-import taichi as ti
-
 from . import taichi_frontend
+
+taichi_frontend.install_before_import()  # Taichi's own decorations get the fast class-body question too
+
+import taichi as ti  # noqa: E402  (after the hook above)
 
 # Taichi's frontend without its repeated work (the same IR, half the AST transform's time), in place before the
 # engine's modules decorate their kernels: this installs Python memos only and starts no runtime

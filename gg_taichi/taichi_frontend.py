@@ -183,6 +183,7 @@ def fast_inside_class(inside_class, patterns):
         first = line.strip()
         return any(p.match(first) for p in patterns)
 
+    _inside_class._gg_taichi_fast = True
     return _inside_class
 
 
@@ -213,9 +214,60 @@ def install() -> bool:
         kernel_impl.getsourcefile, kernel_impl.getsourcelines = memoized_source(kernel_impl.getsourcefile,
                                                                                 kernel_impl.getsourcelines)
         done = True
-    patterns = getattr(kernel_impl, "_KERNEL_CLASS_STACKFRAME_STMT_RES", None)
-    if callable(getattr(kernel_impl, "_inside_class", None)) and patterns and sys.version_info >= (3, 11):
-        kernel_impl._inside_class = fast_inside_class(kernel_impl._inside_class, tuple(patterns))
-        done = True
+    done = _fast_class_question(kernel_impl) or done
     _installed = done
     return done
+
+
+def _fast_class_question(kernel_impl) -> bool:
+    """``kernel_impl._inside_class`` replaced by :func:`fast_inside_class` (once: True if it is in place)."""
+    inside_class = getattr(kernel_impl, "_inside_class", None)
+    if getattr(inside_class, "_gg_taichi_fast", False):
+        return True
+    patterns = getattr(kernel_impl, "_KERNEL_CLASS_STACKFRAME_STMT_RES", None)
+    if not callable(inside_class) or not patterns or sys.version_info < (3, 11):
+        return False
+    kernel_impl._inside_class = fast_inside_class(inside_class, tuple(patterns))
+    return True
+
+
+class _KernelImplHook:
+    """A meta-path finder for one module, ``taichi.lang.kernel_impl``: its own loader loads it, and once it has run
+    :func:`_fast_class_question` patches it, before the rest of Taichi's import decorates Taichi's own functions
+    (``taichi.math`` and the others: 0.1-0.2 s of the slow question). It leaves ``sys.meta_path`` at its first use."""
+
+    NAME = "taichi.lang.kernel_impl"
+
+    def find_spec(self, name, path=None, target=None):
+        if name != self.NAME:
+            return None
+        self.remove()
+        import importlib.util
+
+        spec = importlib.util.find_spec(name)  # the finders after this one: Taichi's own file and loader
+        loader = getattr(spec, "loader", None)
+        run = getattr(loader, "exec_module", None)
+        if run is None:
+            return spec
+
+        def exec_module(module):
+            del loader.exec_module  # the loader's own method again
+            run(module)
+            _fast_class_question(module)
+
+        loader.exec_module = exec_module
+        return spec
+
+    def remove(self) -> None:
+        if self in sys.meta_path:
+            sys.meta_path.remove(self)
+
+
+def install_before_import() -> bool:
+    """Before Taichi's import (:mod:`.backend` calls it first): its own decorations get the fast class-body question
+    too. False (nothing done) where Taichi is imported already; :func:`install` then covers what comes after."""
+    if "taichi.lang.kernel_impl" in sys.modules or sys.version_info < (3, 11):
+        return False
+    if not any(isinstance(f, _KernelImplHook) for f in sys.meta_path):
+        sys.meta_path.insert(0, _KernelImplHook())
+    return True

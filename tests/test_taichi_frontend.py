@@ -255,3 +255,75 @@ def test_the_class_body_question_gets_taichis_answer(tmp_path):
     # no source: the module's function, then the kernel taken for a free one (Taichi stops the file there)
     assert taichis["<string>"] == taichis["gone.py"] == [False, False]
     assert True in taichis["engine"] and False in taichis["engine"]  # the engine's classes and its free functions
+
+
+#: Taichi imported after gg_taichi's hook: its own decorations (taichi.math's ti.funcs and the rest) get the fast
+#: answer, asked here beside Taichi's own; then Taichi's ti.funcs still compile and run
+_HOOKED_IMPORT = '''
+import inspect, json, sys
+from gg_taichi import taichi_frontend as tf
+
+assert "taichi" not in sys.modules
+answers = []
+place = tf._fast_class_question
+
+
+def checked(kernel_impl):  # the hook's patch, each answer compared with Taichi's own
+    taichis = kernel_impl._inside_class
+    place(kernel_impl)
+    fast = kernel_impl._inside_class
+
+    def both(level_of_class_stackframe):
+        a, b = taichis(level_of_class_stackframe + 1), fast(level_of_class_stackframe + 1)
+        answers.append([a, b])
+        return a
+
+    both._gg_taichi_fast = True  # what install() will find in place
+    kernel_impl._inside_class = both
+    return True
+
+
+tf._fast_class_question = checked
+assert tf.install_before_import()
+import taichi as ti  # noqa: E402
+import taichi.lang.kernel_impl as ki  # noqa: E402
+
+taichis_own = len(answers)
+tf._fast_class_question = place
+hooked = ki._inside_class
+assert tf.install()
+assert ki._inside_class is hooked  # the fast answer already in place: not wrapped twice
+left = [f for f in sys.meta_path if isinstance(f, tf._KernelImplHook)]
+restored = "exec_module" not in vars(ki.__loader__)
+source = inspect.getsource(ki.Kernel.materialize)  # Taichi's module still reads as its own file
+ti.init(arch=ti.cpu, offline_cache=False, log_level=ti.ERROR)
+
+
+@ti.kernel
+def uses_taichis_funcs() -> ti.f64:
+    return ti.math.length(ti.math.vec2(3.0, 4.0)) + ti.math.clamp(7.0, 0.0, 1.0)
+
+
+print(json.dumps(dict(answers=answers[:taichis_own], left=len(left), restored=restored,
+                      source="def materialize" in source, value=uses_taichis_funcs())))
+'''
+
+
+def test_taichis_own_decorations_get_its_answer_through_the_hook(tmp_path):
+    script = tmp_path / "hooked.py"
+    script.write_text(_HOOKED_IMPORT)
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    import json
+
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert len(out["answers"]) > 50  # taichi.math and the rest, answered during Taichi's import
+    assert [a for a in out["answers"] if a[0] != a[1]] == []
+    assert out["left"] == 0 and out["restored"] and out["source"] and out["value"] == 6.0
+
+
+def test_the_hook_stands_aside_once_taichi_is_imported():
+    import taichi  # noqa: F401  (the suite has it already)
+
+    before = list(sys.meta_path)
+    assert tf.install_before_import() is False and sys.meta_path == before
