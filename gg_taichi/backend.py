@@ -21,8 +21,10 @@ from dataclasses import dataclass
 from . import taichi_frontend
 
 taichi_frontend.install_before_import()  # Taichi's own decorations get the fast class-body question too
-
-import taichi as ti  # noqa: E402  (after the hook above)
+try:
+    import taichi as ti  # noqa: E402  (after the hook above)
+finally:
+    taichi_frontend.remove_import_hook()  # used or not: it serves this one import
 
 # Taichi's frontend without its repeated work (the same IR, half the AST transform's time), in place before the
 # engine's modules decorate their kernels: this installs Python memos only and starts no runtime

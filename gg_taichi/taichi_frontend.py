@@ -129,6 +129,10 @@ def memoized_source(getsourcefile, getsourcelines):
 #: :func:`_current_line`'s answer where only Taichi's own path can say (no source file on disk)
 _ASK_TAICHI = object()
 
+#: the Python whose ``inspect.getframeinfo`` :func:`_current_line` reads as (checked on 3.11; 3.13 changed
+#: ``findsource``): elsewhere Taichi's own question stays
+_FAST_CLASS_QUESTION_PYTHON = sys.version_info[:2] == (3, 11)
+
 
 def _current_line(frame):
     """The line ``inspect.getframeinfo(frame)[3][0]`` gives (None where it gives no lines), read as it reads it,
@@ -163,7 +167,9 @@ def _current_line(frame):
 def fast_inside_class(inside_class, patterns):
     """``kernel_impl._inside_class(level)``: whether the frame ``level`` up from it runs a class body, by the
     statement it runs (``patterns``: Taichi's regular expressions), the same answer as ``inside_class``; where the
-    source is not on disk, ``inside_class`` itself answers."""
+    source is not on disk, ``inside_class`` itself answers. One difference: where Taichi's scan of the loaded
+    modules fails (a module whose ``__file__`` is not a path), Taichi answers False whatever the line says; this
+    answers from the line."""
 
     @functools.wraps(inside_class)
     def _inside_class(level_of_class_stackframe):
@@ -225,7 +231,7 @@ def _fast_class_question(kernel_impl) -> bool:
     if getattr(inside_class, "_gg_taichi_fast", False):
         return True
     patterns = getattr(kernel_impl, "_KERNEL_CLASS_STACKFRAME_STMT_RES", None)
-    if not callable(inside_class) or not patterns or sys.version_info < (3, 11):
+    if not callable(inside_class) or not patterns or not _FAST_CLASS_QUESTION_PYTHON:
         return False
     kernel_impl._inside_class = fast_inside_class(inside_class, tuple(patterns))
     return True
@@ -255,7 +261,10 @@ class _KernelImplHook:
             run(module)
             _fast_class_question(module)
 
-        loader.exec_module = exec_module
+        try:
+            loader.exec_module = exec_module
+        except (AttributeError, TypeError):  # a loader with no instance attributes: install() patches it later
+            pass
         return spec
 
     def remove(self) -> None:
@@ -264,10 +273,18 @@ class _KernelImplHook:
 
 
 def install_before_import() -> bool:
-    """Before Taichi's import (:mod:`.backend` calls it first): its own decorations get the fast class-body question
-    too. False (nothing done) where Taichi is imported already; :func:`install` then covers what comes after."""
-    if "taichi.lang.kernel_impl" in sys.modules or sys.version_info < (3, 11):
+    """Before Taichi's import (:mod:`.backend` calls it first, and :func:`remove_import_hook` after): its own
+    decorations get the fast class-body question too. False (nothing done) where Taichi is imported already;
+    :func:`install` then covers what comes after."""
+    if "taichi.lang.kernel_impl" in sys.modules or not _FAST_CLASS_QUESTION_PYTHON:
         return False
     if not any(isinstance(f, _KernelImplHook) for f in sys.meta_path):
         sys.meta_path.insert(0, _KernelImplHook())
     return True
+
+
+def remove_import_hook() -> None:
+    """The hook of :func:`install_before_import` out of ``sys.meta_path`` (used or not: an import of Taichi that
+    failed before its ``kernel_impl`` leaves it there)."""
+    for finder in [f for f in sys.meta_path if isinstance(f, _KernelImplHook)]:
+        finder.remove()

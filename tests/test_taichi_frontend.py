@@ -145,20 +145,25 @@ def test_taichis_compile_error_is_the_same_with_the_memos(tmp_path):
 #: decorations of every kind, each asked both ways (Taichi's own ``_inside_class`` and the fast one) in a fresh
 #: interpreter; the fast one must give Taichi's answer every time
 _CLASS_BODY = '''
-import json, linecache, sys
+import json, linecache, os, sys
 import taichi as ti
 import taichi.lang.kernel_impl as ki
 
 taichis = ki._inside_class  # before gg_taichi's backend installs the fast one
-import gg_taichi.backend  # noqa: F401  (installs it)
+import gg_taichi.backend  # noqa: F401,E402  (installs it)
+from gg_taichi import taichi_frontend as tf  # noqa: E402
 
-fast = ki._inside_class
-assert fast is not taichis and fast.__wrapped__ is taichis
+assert ki._inside_class is not taichis and ki._inside_class.__wrapped__ is taichis
+handed_back = []  # Taichi's own path asked by the fast one
+fast = tf.fast_inside_class(lambda level: handed_back.append(1) or taichis(level + 1),
+                            tuple(ki._KERNEL_CLASS_STACKFRAME_STMT_RES))
 answers = []
 
 
 def both(level_of_class_stackframe):
-    a, b = taichis(level_of_class_stackframe + 1), fast(level_of_class_stackframe + 1)  # one frame deeper: this one
+    # the fast one first: Taichi's would refresh linecache for it; one frame deeper each: this one
+    b = fast(level_of_class_stackframe + 1)
+    a = taichis(level_of_class_stackframe + 1)
     answers.append([a, b])
     return a
 
@@ -167,34 +172,45 @@ ki._inside_class = both
 parts = {}
 
 
-def part(name, start):
-    parts[name] = answers[start:]
-    del answers[:]
+def part(name):
+    parts[name] = dict(answers=list(answers), handed_back=len(handed_back))
+    del answers[:], handed_back[:]
 
 
 import gg_taichi.engine, gg_taichi.sbm.model  # noqa: E401,F401,E402  the engine's own decorations
-part("engine", 0)
-sys.path.insert(0, sys.argv[1])
-import decorated  # noqa: F401,E402  (the file below: module, class-body, method and local decorations)
-part("file", 0)
+part("engine")
+folder = sys.argv[1]
+sys.path.insert(0, folder)
+import decorated  # noqa: E402  (the file below: module, class-body, method and local decorations)
+part("file")
 
-SOURCE = open(sys.argv[1] + "/decorated.py").read()
+SOURCE = open(folder + "/decorated.py").read()
+with open(folder + "/decorated.py", "w") as f:  # edited after its import: both read the file as it is now
+    f.write("# edited\\n# edited\\n" + SOURCE)
+decorated.make()
+part("edited")
 
 
 def run_as(name):
+    space = {}
     try:
-        exec(compile(SOURCE, name, "exec"), {})
+        exec(compile(SOURCE, name, "exec"), space)
+        space["make"]()
     except ti.TaichiSyntaxError:  # a class-body kernel taken for a free one: its self unannotated (Taichi's own)
         pass
 
 
 run_as("<string>")  # no lines for this name: both say False
-part("<string>", 0)
+part("<string>")
 linecache.cache["<cell-1>"] = (len(SOURCE), None, SOURCE.splitlines(True), "<cell-1>")  # as IPython registers cells
 run_as("<cell-1>")
-part("<cell-1>", 0)
-run_as(sys.argv[1] + "/gone.py")  # a .py file that is not on disk
-part("gone.py", 0)
+part("<cell-1>")
+run_as(folder + "/gone.py")  # a .py file that is not on disk
+part("gone.py")
+with open(folder + "/short.py", "w") as f:  # on disk, but shorter than the code compiled under its name
+    f.write("class Short:\\n")
+run_as(folder + "/short.py")
+part("short.py")
 print(json.dumps(parts))
 '''
 
@@ -235,6 +251,15 @@ def local():
 
 
 local()
+
+
+def make():
+    class Made:
+        @ti.func
+        def method(self, x):
+            return x
+
+    return Made
 '''
 
 
@@ -247,14 +272,24 @@ def test_the_class_body_question_gets_taichis_answer(tmp_path):
     import json
 
     parts = json.loads(p.stdout.strip().splitlines()[-1])
-    assert {k: [a for a in v if a[0] != a[1]] for k, v in parts.items()} == {k: [] for k in parts}
-    taichis = {k: [a[0] for a in v] for k, v in parts.items()}
+    assert {k: [a for a in v["answers"] if a[0] != a[1]] for k, v in parts.items()} == {k: [] for k in parts}
+    taichis = {k: [a[0] for a in v["answers"]] for k, v in parts.items()}
     # module level, then Oriented's kernel, method and ti.func(...) call, Plain's method, the local function
     assert taichis["file"] == [False, True, True, True, True, False]
-    assert taichis["<cell-1>"] == taichis["file"]  # registered lines are read as Taichi reads them
+    # make()'s class body, its line read from the edited file (two lines down: a blank line there now)
+    assert taichis["edited"] == [False]
+    assert taichis["<cell-1>"] == taichis["file"] + [True]  # registered lines are read as Taichi reads them
     # no source: the module's function, then the kernel taken for a free one (Taichi stops the file there)
     assert taichis["<string>"] == taichis["gone.py"] == [False, False]
+    # the short file's one line stands for every line of the module (local() too); make()'s lies past its end
+    assert taichis["short.py"] == [False, True, True, True, True, True, False]
     assert True in taichis["engine"] and False in taichis["engine"]  # the engine's classes and its free functions
+    # the fast path answered itself wherever the source is a file on disk or a name with no lines (a module's
+    # first function asks about the frame that exec'd it, this script's)
+    handed = {k: v["handed_back"] for k, v in parts.items()}
+    assert handed == {"engine": 0, "file": 0, "edited": 0, "<string>": 0, "<cell-1>": 6, "gone.py": 1,
+                      "short.py": 0}
+
 
 
 #: Taichi imported after gg_taichi's hook: its own decorations (taichi.math's ti.funcs and the rest) get the fast
@@ -327,3 +362,17 @@ def test_the_hook_stands_aside_once_taichi_is_imported():
 
     before = list(sys.meta_path)
     assert tf.install_before_import() is False and sys.meta_path == before
+
+
+def test_a_failed_import_of_taichi_leaves_no_hook_behind():
+    script = ("import sys\n"
+              "sys.modules['taichi'] = None  # an import of Taichi that fails before its kernel_impl\n"
+              "try:\n"
+              "    import gg_taichi.backend\n"
+              "except ImportError:\n"
+              "    pass\n"
+              "from gg_taichi import taichi_frontend as tf\n"
+              "print(sum(isinstance(f, tf._KernelImplHook) for f in sys.meta_path))\n")
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "0"
