@@ -155,9 +155,9 @@ def _current_line(frame):
         return None
     if code.co_firstlineno - 1 > 0 and code.co_firstlineno - 1 >= len(lines):  # findsource: "out of bounds"
         return None
-    # getframeinfo's line: the first line of the instruction running now (Python 3.11+: co_positions), else f_lineno
+    # getframeinfo's line: the first line of the instruction running now (co_positions), else f_lineno
     lineno = None
-    if frame.f_lasti >= 0 and hasattr(code, "co_positions"):
+    if frame.f_lasti >= 0:
         lineno = next(itertools.islice(code.co_positions(), frame.f_lasti // 2, None), (None,))[0]
     if lineno is None:
         lineno = frame.f_lineno

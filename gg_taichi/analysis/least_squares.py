@@ -52,10 +52,11 @@ def _jacobian(fun, x, f0, lo, hi, central=False):
 def least_squares(residuals: Callable[[np.ndarray], np.ndarray], p0, lower=-np.inf, upper=np.inf, *,
                   max_evaluations: int | None = None, ftol: float = 1e-12, xtol: float = 1e-12, gtol: float = 1e-12):
     """``(p, r, jac, evaluations)``: the ``p`` minimising ``sum residuals(p)**2`` within the bounds, from ``p0``
-    (clipped into them), the residuals there ``r`` (shape ``(n,)``) and their Jacobian (shape ``(n, k)``). Stops when a step lowers
-    the sum by less than ``ftol`` of it, is shorter than ``xtol`` of ``|p|``, or the gradient of the free
-    parameters is below ``gtol`` of the sum. Where no damped step lowers the sum but the gradient is not
-    small, the forward-difference Jacobian is too coarse: the fit goes on with central differences. Raises
+    (clipped into them), the residuals there ``r`` (shape ``(n,)``) and their Jacobian (shape ``(n, k)``).
+    Stops when a step lowers the sum by less than ``ftol`` of it, is shorter than ``xtol`` of ``|p|``, or the
+    gradient of the free parameters is below ``gtol`` of the sum. Where no damped step lowers the sum but the
+    gradient is not small, the forward-difference Jacobian is too coarse: the fit goes on with central
+    differences. Raises
     RuntimeError after ``max_evaluations`` of ``residuals`` (default 200 (k + 1)); ValueError for bounds that
     cross or a residual not finite at the start."""
     p0 = np.atleast_1d(np.asarray(p0, dtype=float))

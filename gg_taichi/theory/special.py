@@ -2,7 +2,8 @@
 
 Why not ``scipy.special``: its import (~0.4 s) was the largest single cost of the report's Fig. 2 figure,
 paid again in the forked worker that draws it (:mod:`gg_taichi.report.plotting`). A constant-eps report
-imports no SciPy at all now (its checks: :mod:`gg_taichi.analysis.distributions`, ``.least_squares``). ``tests/theory/test_special.py`` holds this function to ``scipy.special.digamma``.
+imports no SciPy at all now (its checks: :mod:`gg_taichi.analysis.distributions`, ``.least_squares``).
+``tests/theory/test_special.py`` holds this function to ``scipy.special.digamma``.
 """
 
 import numpy as np
