@@ -21,9 +21,11 @@ dataset (a run never overwrites other files), and its folder must be writable.
 
 import argparse
 import atexit
+import contextlib
 import os
 import signal
 import sys
+import threading
 
 EXIT_OK, EXIT_INPUT, EXIT_PHYSICS, EXIT_STRICT, EXIT_INTERRUPTED = 0, 2, 3, 4, 130
 
@@ -113,10 +115,20 @@ def _report(args, leave: bool = False) -> int:
 
 def _may_leave(taichi: bool = False) -> bool:
     """Whether the process may end without its teardown: no Taichi runtime (whose exit writes the offline
-    cache) unless ``taichi`` (:func:`_leave` stops it first), no Dask client, and no profiler, tracer or
-    coverage, which write their results at exit."""
+    cache) unless ``taichi`` (:func:`_leave` stops it first), no Dask client, no profiler, tracer or
+    coverage, which write their results at exit, and no child process of multiprocessing's still running
+    (:func:`_children_alive`)."""
     return ((taichi or "taichi" not in sys.modules) and "coverage" not in sys.modules
-            and "distributed" not in sys.modules and sys.getprofile() is None and sys.gettrace() is None)
+            and "distributed" not in sys.modules and sys.getprofile() is None and sys.gettrace() is None
+            and not _children_alive())
+
+
+def _children_alive() -> bool:
+    """Whether a child that multiprocessing started still runs (those that ended are reaped here). ``os._exit``
+    would orphan it, and an orphan that still holds this process's stdout or stderr keeps whoever reads them
+    waiting: the normal exit joins it instead."""
+    mp = sys.modules.get("multiprocessing")
+    return mp is not None and bool(mp.active_children())
 
 
 def _leave(code: int, taichi: bool = False) -> None:
@@ -141,6 +153,22 @@ def _leave(code: int, taichi: bool = False) -> None:
 
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts():
+    """SIGTERM raises KeyboardInterrupt while a command works, so that a terminated run or study cleans up as
+    on Ctrl-C; the previous handler is back afterwards, so that Python code calling :func:`main` keeps its
+    own (one that C code set, which Python cannot name, becomes the default). Only the main thread may set a
+    handler: called from another thread, SIGTERM keeps the process's."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 def main(argv=None, restart: bool | None = None) -> int:
@@ -198,9 +226,9 @@ def _study(args) -> int:
         if args.dt is not None and study.study != "sbm-speed-error":
             return _fail(f"--dt: only for the sbm-speed-error study ({args.spec} is {study.study}); drop --dt")
         studies.check_output(args.out, [args.spec])
-        signal.signal(signal.SIGTERM, _interrupt)
         opts = {"dt": args.dt} if args.dt is not None else {}
-        fn(study, scene, args.out, log=log, source=args.spec, **opts)
+        with _sigterm_interrupts():
+            fn(study, scene, args.out, log=log, source=args.spec, **opts)
         print(f"wrote: {args.out}", file=sys.stderr)
         return EXIT_OK
 
@@ -296,14 +324,14 @@ def _run(spec_list, args, argv, restart: bool) -> int:
                     "or drop --scheduler")
         return f"{exc.filename or ''}: {exc.strerror or exc}; check the path"
 
-    signal.signal(signal.SIGTERM, _interrupt)
     rerun = _rerun_command(argv)
     codes = []
     for spec in spec_list:
         def work(spec=spec):
-            harness.run_spec(spec, args.out, out_dir=args.out_dir, arch=args.arch, force=args.force,
-                             scheduler=args.scheduler, progress=not args.no_progress,
-                             log=lambda m: print(m, file=sys.stderr), restart=restart)
+            with _sigterm_interrupts():
+                harness.run_spec(spec, args.out, out_dir=args.out_dir, arch=args.arch, force=args.force,
+                                 scheduler=args.scheduler, progress=not args.no_progress,
+                                 log=lambda m: print(m, file=sys.stderr), restart=restart)
 
         code = _command(work, os_error=os_error,
                         interrupted=f"interrupted; no dataset was left half-written (finished ones are kept). "

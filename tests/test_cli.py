@@ -64,7 +64,8 @@ def test_readme_python_example_runs_as_written():
 
 def test_the_report_leaves_without_teardown_only_where_nothing_needs_the_exit(monkeypatch):
     """cli._may_leave: no Taichi runtime (its exit writes the offline cache) unless the command stops it, no
-    Dask client, no profiler, tracer or coverage (they write their results at exit)."""
+    Dask client, no profiler, tracer or coverage (they write their results at exit), no child process still
+    running (an orphan would hold the command's output open)."""
     import cProfile
 
     from gg_taichi import cli
@@ -93,6 +94,12 @@ def test_the_report_leaves_without_teardown_only_where_nothing_needs_the_exit(mo
         monkeypatch.setitem(sys.modules, "taichi", sys)
         assert not cli._may_leave()
         assert cli._may_leave(taichi=True)  # the run command stops Taichi itself before it leaves
+        import multiprocessing
+
+        monkeypatch.setattr(multiprocessing, "active_children", lambda: ["a figure worker"])
+        assert not cli._may_leave(taichi=True)  # os._exit would orphan a child still running
+        monkeypatch.setattr(multiprocessing, "active_children", lambda: [])
+        assert cli._may_leave(taichi=True)
         monkeypatch.setitem(sys.modules, "distributed", sys)
         assert not cli._may_leave(taichi=True)  # a Dask client's exit is its own
     finally:
@@ -245,6 +252,7 @@ def test_interrupted_sweep_keeps_finished_points_and_no_temporary(tmp_path, monk
     argv = ["run", str(spec), "-o", str(tmp_path / "out" / "s.nc"), "--no-progress"]
     try:
         assert cli_mod.main(argv) == 130
+        assert signal.getsignal(signal.SIGTERM) is previous  # main() called from code gives the handler back
     finally:
         signal.signal(signal.SIGTERM, previous)
     err = capsys.readouterr().err.splitlines()
@@ -273,6 +281,36 @@ JOBS = {"run-several": background.argv(*_CLI, "run", *(f"{{dir}}/{n}" for n in S
 
 
 @pytest.mark.background("run-several", "run-alone")
+def test_a_terminated_study_is_interrupted_and_main_gives_back_the_callers_sigterm_handler(tmp_path, monkeypatch,
+                                                                                            capsys):
+    """SIGTERM while a study works: exit 130 with the one-line rerun hint (cli._sigterm_interrupts), and the
+    handler of the code that called main() is back afterwards."""
+    import os
+
+    from gg_taichi import cli as cli_mod, studies
+
+    seen = []
+    caller = lambda signum, frame: seen.append(signum)  # noqa: E731 -- this test's own: SIGTERM never ends pytest
+
+    def study(study, scene, out, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the command's handler raises here
+        raise AssertionError("SIGTERM did not interrupt the study")
+
+    monkeypatch.setattr(studies, "load_study", lambda path: (None, None, study))
+    spec = tmp_path / "s.yaml"
+    spec.write_text("study: edmd-precision\n")
+    previous = signal.signal(signal.SIGTERM, caller)
+    try:
+        assert cli_mod.main(["study", str(spec), "-o", str(tmp_path / "s.nc")]) == 130
+        assert signal.getsignal(signal.SIGTERM) is caller and seen == []
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    err = capsys.readouterr().err
+    assert "interrupted; no study dataset was written" in err and "Traceback" not in err, err
+    assert not (tmp_path / "s.nc").exists()
+
+
 def test_several_specs_run_in_one_process_with_the_bits_of_separate_runs(tmp_path):
     """`run A B C --out-dir D`: a stopped spec (exit 3) does not stop the next, another precision restarts
     Taichi, and each dataset has the bits of its spec run alone (issue 19: kernels compiled once per scene)."""

@@ -387,14 +387,22 @@ class Drawing:
         self._send()
 
     def cancel(self) -> None:
-        """Drop the figures not yet drawn and let the workers go (the caller failed before asking for them)."""
+        """Drop the figures not yet drawn and end the workers (the caller failed before asking for them): the ones
+        drawing finish their figure first."""
         if self._pool is not None:
-            with self._lock:
-                self._closed = True
-                for f, _, _ in self._queue:
-                    f.cancel()
-                self._queue.clear()
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._close()
+
+    def _close(self) -> None:
+        """Send nothing more, and end the pool: back only once every worker has exited. Not ``shutdown(wait=False)``:
+        it drops the pool's reference to its thread, so no later ``shutdown()`` waits either, and a process that
+        then ends by ``os._exit`` (``cli._leave``) orphans workers that never got their end; they hold its
+        stdout and stderr, and a caller reading those waits forever (CI, 2026-12-21)."""
+        with self._lock:
+            self._closed = True
+            for f, _, _ in self._queue:
+                f.cancel()
+            self._queue.clear()
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
     def result(self) -> list[tuple]:
         """The figures of the plan, in its order (calls returning None left out, lists spliced in)."""
@@ -408,8 +416,7 @@ class Drawing:
             try:
                 results = [f.result() for f in calls]
             finally:
-                self.cancel()  # nothing is left to send; the workers exit
-                self._pool.shutdown()
+                self._close()  # nothing is left to send; back once the workers have exited
         out = []
         for r in results:
             if r is None:

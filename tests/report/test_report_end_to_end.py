@@ -74,7 +74,8 @@ def test_tamsd_equal_to_msd_fails_nonergodic(good, tmp_path):
 def test_cli_report_html_json_index_strict(good, tmp_path):
     out = tmp_path / "r" / "good.html"
     p = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "report", str(good), "-o", str(out),
-                        "--json", str(tmp_path / "r" / "good.json"), "--strict"], capture_output=True, text=True)
+                        "--json", str(tmp_path / "r" / "good.json"), "--strict"], capture_output=True, text=True,
+                       timeout=300)
     assert p.returncode == 0, p.stderr
     # the command ends without the interpreter's teardown (cli._leave): its line is out, its exit code kept
     assert p.stderr.strip().splitlines()[-1].startswith(f"wrote: {out} (verdict: "), p.stderr
@@ -85,7 +86,8 @@ def test_cli_report_html_json_index_strict(good, tmp_path):
     assert "good.html" in (tmp_path / "r" / "index.html").read_text()
     bad = _altered(good, tmp_path, temperature=lambda ds: ds.temperature * 0 + (1 + ds.time / 31.81) ** -1.5)
     p = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "report", str(bad), "-o",
-                        str(tmp_path / "r" / "bad.html"), "--strict"], capture_output=True, text=True)
+                        str(tmp_path / "r" / "bad.html"), "--strict"], capture_output=True, text=True,
+                       timeout=300)
     assert p.returncode == 4
 
 
@@ -109,11 +111,43 @@ def test_the_report_command_is_lean_and_ends_without_teardown_but_main_called_fr
         assert p.stdout.split("\n")[:-1] == expected, (argv, p.stdout)
 
 
+#: the report command as the process itself, the pool's thread late to end the figure workers (a busy machine)
+LATE_POOL_THREAD = ("import sys, time; import concurrent.futures.process as pool_module; "
+                    "late = pool_module._ExecutorManagerThread.join_executor_internals; "
+                    "pool_module._ExecutorManagerThread.join_executor_internals = "
+                    "lambda self: (time.sleep(1.0), late(self)); "
+                    "from gg_taichi import cli; sys.argv = ['gg-taichi', 'report', {ds!r}, '-o', {out!r}]; cli.main()")
+
+
+def test_the_report_command_leaves_no_process_holding_its_output_when_it_ends(good, tmp_path):
+    """The command ends without the interpreter's teardown (cli._leave): before it does, every figure worker has
+    exited. An orphaned worker kept the caller's pipes open, and the caller waited until CI's time ran out."""
+    import os
+    import signal
+
+    out = tmp_path / "late.html"
+    p = subprocess.Popen([sys.executable, "-c", LATE_POOL_THREAD.format(ds=str(good), out=str(out))],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
+                         start_new_session=True)
+    try:
+        _, err = p.communicate(timeout=120)  # returns once every holder of the pipes has closed them
+    except subprocess.TimeoutExpired:
+        err = "the pipes were still open after 120 s"
+    finally:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)  # whatever is left of the process group
+        except ProcessLookupError:
+            pass
+        p.wait()
+    assert p.returncode == 0 and out.exists(), err
+    assert err.strip().splitlines()[-1].startswith(f"wrote: {out} (verdict: "), err
+
+
 def test_not_a_dataset_is_one_line_exit_2(tmp_path):
     f = tmp_path / "x.nc"
     f.write_text("hello")
     p = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "report", str(f), "-o", str(tmp_path / "x.html")],
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, timeout=300)
     assert p.returncode == 2 and "not a netCDF dataset" in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "x.html").exists()
 

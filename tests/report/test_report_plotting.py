@@ -121,6 +121,45 @@ def test_a_figure_added_while_the_workers_draw_is_drawn_next_and_a_dead_worker_f
     assert dead == "BrokenProcessPool"  # an answer, not a hang
 
 
+#: the pool's thread made late to end its workers (as on a busy machine): result() and cancel() must still come
+#: back only once no worker is left, or a process that then ends by os._exit orphans them (CI, 2026-12-21)
+NO_WORKER_LEFT = """
+import multiprocessing, os, sys, time
+import concurrent.futures.process as pool_module
+from functools import partial
+from gg_taichi.report import plotting
+
+late = pool_module._ExecutorManagerThread.join_executor_internals
+def join_late(self):
+    time.sleep(1.0)
+    late(self)
+pool_module._ExecutorManagerThread.join_executor_internals = join_late
+
+def fig(i, seconds=0.0):
+    time.sleep(seconds)
+    return f"figure {i}", ""
+
+os.environ["GG_TAICHI_REPORT_WORKERS"] = "2"
+drawing = plotting.start([partial(fig, i) for i in range(4)])
+drawing.add(1, fig, 9)
+names = [c for c, _ in drawing.result()]
+print(len(multiprocessing.active_children()), ",".join(n.split()[1] for n in names))
+drawing = plotting.start([partial(fig, i, 0.5) for i in range(6)])
+time.sleep(0.2)  # both workers drawing, four calls queued
+drawing.cancel()
+print(len(multiprocessing.active_children()))
+"""
+
+
+def test_no_worker_outlives_a_drawings_result_or_its_cancel_even_when_the_pools_thread_is_late():
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", NO_WORKER_LEFT], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["0", "0,9,1,2,3", "0"], p.stdout
+
+
 def test_a_best_placed_legend_is_searched_once_a_drawing_and_drawn_where_matplotlib_places_it(monkeypatch):
     from matplotlib.legend import Legend
 
