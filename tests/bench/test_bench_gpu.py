@@ -63,7 +63,7 @@ def test_a_cpu_emulated_vulkan_device_gets_a_dry_run():
         pytest.skip("vulkaninfo is not installed (apt-get install vulkan-tools)")
     import subprocess
 
-    out = subprocess.run(["vulkaninfo", "--summary"], capture_output=True, text=True).stdout
+    out = subprocess.run(["vulkaninfo", "--summary"], capture_output=True, text=True, timeout=120).stdout
     lavapipe_only = "PHYSICAL_DEVICE_TYPE_CPU" in out and "PHYSICAL_DEVICE_TYPE_DISCRETE_GPU" not in out \
         and "PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU" not in out
     assert bench_gpu.software_vulkan() == lavapipe_only

@@ -88,7 +88,7 @@ def test_a_correct_two_replica_run_is_inconclusive_not_failed(two_replicas, tmp_
         assert "replicas resolve this" in c.reason, c
     # the page and --strict: inconclusive is not a failure
     proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "report", str(two_replicas), "-o",
-                           str(tmp_path / "r.html"), "--strict"], capture_output=True, text=True)
+                           str(tmp_path / "r.html"), "--strict"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0 and "(verdict: inconclusive)" in proc.stderr, proc.stderr
 
 
@@ -165,7 +165,7 @@ def test_a_stopped_run_is_incomplete_and_fails_strict(tmp_path):
     path = tmp_path / "stopped.nc"
     ds.to_netcdf(path)
     proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "report", str(path), "-o", str(tmp_path / "s.html"),
-                           "--strict"], capture_output=True, text=True)
+                           "--strict"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 4 and "(verdict: incomplete)" in proc.stderr, proc.stderr
 
 

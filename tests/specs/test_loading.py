@@ -106,7 +106,7 @@ def test_other_input_types():
 
 def test_no_taichi_import():
     code = "import sys, gg_taichi.specs; assert 'taichi' not in sys.modules, 'taichi imported'"
-    subprocess.run([sys.executable, "-c", code], check=True)
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
 
 
 def test_no_scipy_import_to_load_and_validate():
@@ -127,7 +127,7 @@ def test_no_scipy_import_to_load_and_validate():
         assert 'taichi' not in sys.modules, 'validation loaded taichi'
         """
     )
-    subprocess.run([sys.executable, "-c", code], check=True)
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
 
 
 

@@ -190,7 +190,8 @@ def test_hash_is_the_same_in_another_process():
         """
     )
     env = dict(os.environ, PYTHONHASHSEED="12345")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True,
+                         timeout=300)
     assert out.stdout.strip() == spec_hash(parse_spec(EXAMPLE_YAML))
 
 
