@@ -4,7 +4,8 @@ import pytest
 
 import background
 # every test phase under a time limit: a hang fails its test, not the whole CI run (tests/time_limit.py)
-from time_limit import pytest_runtest_call, pytest_runtest_setup, pytest_runtest_teardown  # noqa: F401
+from time_limit import (pytest_configure, pytest_runtest_call, pytest_runtest_setup,  # noqa: F401
+                        pytest_runtest_teardown)
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -263,24 +263,6 @@ def test_interrupted_sweep_keeps_finished_points_and_no_temporary(tmp_path, monk
         "tiny--restitution.value=0.5.nc", "tiny--restitution.value=0.9.nc"]
 
 
-#: `run A B C D --out-dir`: a stopped spec (exit 3) first, then the good spec, another eps of its scene, and f32
-SEVERAL = {
-    "stop.yaml": GOOD.replace("name: tiny", "name: stops").replace("t_end: 5.0", "t_end: 1.0e4")
-    .replace("value: 0.9", "value: 1.0")  # elastic: ~1.5 events per particle per unit time, forever
-    + "engine: {max_events_per_particle_per_time: 0.5}\n",
-    "good.yaml": GOOD,
-    "other.yaml": GOOD.replace("name: tiny", "name: tiny-eps").replace("value: 0.9", "value: 0.7"),  # one engine
-    "f32.yaml": GOOD.replace("name: tiny", "name: tiny-f32").replace("{arch: cpu}", "{arch: cpu, precision: f32}"),
-}
-#: the runs these tests compare, run beside the other tests (tests/background.py)
-JOBS = {"run-several": background.argv(*_CLI, "run", *(f"{{dir}}/{n}" for n in SEVERAL), "--out-dir", "{dir}/many",
-                                       "--no-progress", files=SEVERAL, timeout=300),
-        "run-alone": background.argv(*_CLI, "run", "{dir}/good.yaml", "-o", "{dir}/alone.nc", "--no-progress",
-                                     files={"good.yaml": GOOD}, timeout=300),
-        **LEAVE_JOBS}
-
-
-@pytest.mark.background("run-several", "run-alone")
 def test_a_terminated_study_is_interrupted_and_main_gives_back_the_callers_sigterm_handler(tmp_path, monkeypatch,
                                                                                             capsys):
     """SIGTERM while a study works: exit 130 with the one-line rerun hint (cli._sigterm_interrupts), and the
@@ -311,6 +293,24 @@ def test_a_terminated_study_is_interrupted_and_main_gives_back_the_callers_sigte
     assert not (tmp_path / "s.nc").exists()
 
 
+#: `run A B C D --out-dir`: a stopped spec (exit 3) first, then the good spec, another eps of its scene, and f32
+SEVERAL = {
+    "stop.yaml": GOOD.replace("name: tiny", "name: stops").replace("t_end: 5.0", "t_end: 1.0e4")
+    .replace("value: 0.9", "value: 1.0")  # elastic: ~1.5 events per particle per unit time, forever
+    + "engine: {max_events_per_particle_per_time: 0.5}\n",
+    "good.yaml": GOOD,
+    "other.yaml": GOOD.replace("name: tiny", "name: tiny-eps").replace("value: 0.9", "value: 0.7"),  # one engine
+    "f32.yaml": GOOD.replace("name: tiny", "name: tiny-f32").replace("{arch: cpu}", "{arch: cpu, precision: f32}"),
+}
+#: the runs these tests compare, run beside the other tests (tests/background.py)
+JOBS = {"run-several": background.argv(*_CLI, "run", *(f"{{dir}}/{n}" for n in SEVERAL), "--out-dir", "{dir}/many",
+                                       "--no-progress", files=SEVERAL, timeout=300),
+        "run-alone": background.argv(*_CLI, "run", "{dir}/good.yaml", "-o", "{dir}/alone.nc", "--no-progress",
+                                     files={"good.yaml": GOOD}, timeout=300),
+        **LEAVE_JOBS}
+
+
+@pytest.mark.background("run-several", "run-alone")
 def test_several_specs_run_in_one_process_with_the_bits_of_separate_runs(tmp_path):
     """`run A B C --out-dir D`: a stopped spec (exit 3) does not stop the next, another precision restarts
     Taichi, and each dataset has the bits of its spec run alone (issue 19: kernels compiled once per scene)."""

@@ -66,8 +66,20 @@ def test_a_limit_inside_another_gives_the_outer_one_back_and_a_late_alarm_is_ign
     assert time_limit._phase is outer
     left = time_limit.signal.getitimer(time_limit.signal.ITIMER_REAL)[0]
     assert outer[1] - 10 < left <= outer[1], left  # the test's own limit runs on
+    with time_limit.limited("longer", outer[1] + 60):
+        assert time_limit._phase is outer  # the outer limit ends first: it holds
+        assert time_limit.signal.getitimer(time_limit.signal.ITIMER_REAL)[0] <= left
     time_limit._phase = None
     try:
         assert time_limit._on_alarm(time_limit.signal.SIGALRM, None) is None  # between phases: ignored
     finally:
         time_limit._phase = outer
+
+
+def test_a_limit_that_is_not_a_number_stops_the_session_in_one_line(tmp_path):
+    (tmp_path / "test_any.py").write_text("def test_any():\n    pass\n")
+    env = {**os.environ, "GG_TAICHI_TEST_LIMIT": "ten", "PYTHONPATH": str(Path(__file__).parent)}
+    p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "time_limit", "-p", "no:cacheprovider",
+                        "test_any.py"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert p.returncode == 4, (p.returncode, p.stdout, p.stderr)  # pytest's usage error
+    assert "GG_TAICHI_TEST_LIMIT='ten': not a number of seconds" in p.stderr and "Traceback" not in p.stderr, p.stderr

@@ -31,9 +31,18 @@ class Hung(BaseException):
 
 
 def limit_s() -> float:
-    """The seconds of GG_TAICHI_TEST_LIMIT, else :data:`LIMIT_S`."""
-    text = os.environ.get("GG_TAICHI_TEST_LIMIT")
-    return LIMIT_S if text is None else float(text)
+    """The seconds of GG_TAICHI_TEST_LIMIT (unset or empty: :data:`LIMIT_S`); ValueError if not a number."""
+    text = os.environ.get("GG_TAICHI_TEST_LIMIT", "").strip()
+    return float(text) if text else LIMIT_S
+
+
+def pytest_configure(config):
+    """A GG_TAICHI_TEST_LIMIT that is not a number stops the session before any test, in one line."""
+    try:
+        limit_s()
+    except ValueError:
+        raise pytest.UsageError(f"GG_TAICHI_TEST_LIMIT={os.environ['GG_TAICHI_TEST_LIMIT']!r}: not a number of "
+                                "seconds; give seconds (0: no limit) or unset it") from None
 
 
 #: (what, seconds) of the phase under a limit, or None; the handler raises only while one is
@@ -52,7 +61,8 @@ def _on_alarm(signum, frame):
 def limited(what: str, seconds: float):
     """Raise :class:`Hung` in the code run inside if it still runs after ``seconds``. No limit where
     ``seconds`` <= 0, off the main thread (only it runs signal handlers) or without SIGALRM. Inside another
-    limit, the outer one goes on afterwards with the time it has left. The handler stays once set (SIGALRM is
+    limit that ends first, that one holds; inside a longer one, the outer one goes on afterwards with the
+    time it has left. A test that arms SIGALRM or the real-time timer itself turns the limit off. The handler stays once set (SIGALRM is
     this module's), so that a late alarm never meets the default action, which ends the process."""
     global _phase
     if seconds <= 0 or threading.current_thread() is not threading.main_thread() or not hasattr(signal, "SIGALRM"):
@@ -61,14 +71,19 @@ def limited(what: str, seconds: float):
     if signal.getsignal(signal.SIGALRM) is not _on_alarm:
         signal.signal(signal.SIGALRM, _on_alarm)
     outer, start = _phase, time.monotonic()
+    outer_left = signal.getitimer(signal.ITIMER_REAL)[0] if outer is not None else 0.0
+    if 0 < outer_left <= seconds:  # inside a limit that ends first: that one holds
+        yield
+        return
     _phase = (what, seconds)
-    outer_left = signal.setitimer(signal.ITIMER_REAL, seconds)[0]
+    signal.setitimer(signal.ITIMER_REAL, seconds)
     try:
         yield
     finally:
+        _phase = None  # first: an alarm already on its way finds no phase
         signal.setitimer(signal.ITIMER_REAL, 0)
         _phase = outer
-        if outer is not None and outer_left > 0:  # a limit inside another: the outer one's time goes on
+        if outer_left > 0:  # a limit inside another: the outer one's time goes on
             signal.setitimer(signal.ITIMER_REAL, max(outer_left - (time.monotonic() - start), 1e-3))
 
 

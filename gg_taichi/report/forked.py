@@ -9,6 +9,7 @@ matplotlib, which the figure workers then inherit."""
 
 import multiprocessing
 import os
+import signal
 import sys
 
 #: variables larger than this stay on disk when work is forked (no check or figure reads one: the
@@ -40,7 +41,26 @@ def load_in_memory(ds) -> None:
             var.load()
 
 
-def _child(fn, conn) -> None:
+def end_with_parent(parent: int) -> None:
+    """In a forked child: SIGKILL to this process when ``parent`` (its pid) ends, by Linux's PR_SET_PDEATHSIG, so
+    that a report killed while it works leaves no child behind (a pool's worker would wait on its queue
+    forever, holding the report's stdout and stderr); a child whose parent has already ended leaves at once.
+    The signal comes when the thread that forked the child ends: the report forks from its main thread.
+    Elsewhere than on Linux, nothing."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # no prctl: the parent still ends its children itself
+        return
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _child(fn, conn, parent: int) -> None:
+    end_with_parent(parent)
     try:
         out = ("ok", fn())
     except BaseException as exc:  # re-raised by the parent
@@ -59,7 +79,7 @@ class Forked:
         if fork:
             ctx = multiprocessing.get_context("fork")
             recv, send = ctx.Pipe(duplex=False)
-            self._proc = ctx.Process(target=_child, args=(fn, send), daemon=True)
+            self._proc = ctx.Process(target=_child, args=(fn, send, os.getpid()), daemon=True)
             self._proc.start()
             send.close()
             self._conn = recv

@@ -8,6 +8,7 @@ import functools
 import io
 import math
 import multiprocessing
+import os
 import re
 import sys
 import threading
@@ -16,7 +17,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 import numpy as np
 
 from ..analysis.resampling import mean_sem
-from .forked import load_in_memory, processes
+from .forked import end_with_parent, load_in_memory, processes
 
 DPI = 100
 
@@ -393,16 +394,16 @@ class Drawing:
             self._close()
 
     def _close(self) -> None:
-        """Send nothing more, and end the pool: back only once every worker has exited. Not ``shutdown(wait=False)``:
-        it drops the pool's reference to its thread, so no later ``shutdown()`` waits either, and a process that
-        then ends by ``os._exit`` (``cli._leave``) orphans workers that never got their end; they hold its
-        stdout and stderr, and a caller reading those waits forever (CI, 2026-12-21)."""
+        """Send nothing more, and end the pool: back only once every worker has exited (:func:`_end_pool`). Not
+        ``shutdown(wait=False)``: it drops the pool's reference to its thread, so no later ``shutdown()`` waits
+        either, and a process that then ends by ``os._exit`` (``cli._leave``) orphans workers that never got
+        their end; they hold its stdout and stderr, and a caller reading those waits forever (CI, 2026-12-21)."""
         with self._lock:
             self._closed = True
             for f, _, _ in self._queue:
                 f.cancel()
             self._queue.clear()
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        _end_pool(self._pool)
 
     def result(self) -> list[tuple]:
         """The figures of the plan, in its order (calls returning None left out, lists spliced in)."""
@@ -438,9 +439,27 @@ def start(plan, ds=None) -> Drawing:
     _import_matplotlib()  # once, here, for every worker (~0.5-1 s of CPU apiece)
     _mathtext_parser().parse("$x$")  # mathtext's grammar and fonts (~0.1 s a process), once for every worker
     _PLAN = plan
+    pool = None
     try:
-        pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"))
+        pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"), initializer=end_with_parent,
+                                   initargs=(os.getpid(),))
         drawing = Drawing(plan, pool, n)  # the first call sent forks every worker
+    except BaseException:  # an interrupt while the workers fork: none may outlive this call
+        if pool is not None:
+            _end_pool(pool)
+        raise
     finally:
         _PLAN = []
     return drawing
+
+
+def _end_pool(pool: ProcessPoolExecutor) -> None:
+    """Shut ``pool`` down and come back once every worker it started has exited. ``shutdown(wait=True)`` joins
+    the pool's thread, which ends the workers first; a worker left without that thread (a fork that failed or
+    was interrupted after the first, before the thread started) is killed: it would wait on its queue forever."""
+    workers = list((getattr(pool, "_processes", None) or {}).values())  # shutdown() forgets them
+    pool.shutdown(wait=True, cancel_futures=True)
+    for worker in workers:
+        if worker.is_alive():
+            worker.kill()
+        worker.join()

@@ -1,8 +1,11 @@
 """Reports: a correct dataset passes, a wrong one fails the right check; errors are one line."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -122,9 +125,6 @@ LATE_POOL_THREAD = ("import sys, time; import concurrent.futures.process as pool
 def test_the_report_command_leaves_no_process_holding_its_output_when_it_ends(good, tmp_path):
     """The command ends without the interpreter's teardown (cli._leave): before it does, every figure worker has
     exited. An orphaned worker kept the caller's pipes open, and the caller waited until CI's time ran out."""
-    import os
-    import signal
-
     out = tmp_path / "late.html"
     p = subprocess.Popen([sys.executable, "-c", LATE_POOL_THREAD.format(ds=str(good), out=str(out))],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
@@ -141,6 +141,57 @@ def test_the_report_command_leaves_no_process_holding_its_output_when_it_ends(go
         p.wait()
     assert p.returncode == 0 and out.exists(), err
     assert err.strip().splitlines()[-1].startswith(f"wrote: {out} (verdict: "), err
+
+
+def _children(pid: int) -> set[int]:
+    """The live (not zombie) child processes of ``pid``, from /proc."""
+    out = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = open(f"/proc/{entry}/stat").read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(stat[1]) == pid and stat[0] != "Z":
+                out.add(int(entry))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG and /proc are Linux's")
+def test_a_report_killed_while_its_workers_draw_leaves_no_worker_behind(good, tmp_path):
+    """SIGKILL to the report command while its forked children work: they end with it (forked.end_with_parent),
+    instead of waiting on their queue forever."""
+    p = subprocess.Popen([sys.executable, "-m", "gg_taichi.cli", "report", str(good), "-o", str(tmp_path / "k.html")],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
+                         start_new_session=True)
+    seen, deadline = set(), time.monotonic() + 120
+    try:
+        while p.poll() is None and time.monotonic() < deadline:
+            now = _children(p.pid)
+            seen |= now
+            if len(now) >= 2:  # a figure worker at least (the checks' child, or the other worker, beside it)
+                break
+            time.sleep(0.005)
+        assert p.poll() is None and len(seen) >= 2, "the report ended before its workers could be seen"
+        p.kill()
+        p.wait()
+        deadline = time.monotonic() + 20
+        while any(_alive(c) for c in seen) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not [c for c in seen if _alive(c)], "children left behind the killed report"
+    finally:
+        for c in seen:
+            try:
+                os.kill(c, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
 
 
 def test_not_a_dataset_is_one_line_exit_2(tmp_path):

@@ -160,6 +160,50 @@ def test_no_worker_outlives_a_drawings_result_or_its_cancel_even_when_the_pools_
     assert p.stdout.split() == ["0", "0,9,1,2,3", "0"], p.stdout
 
 
+#: the second worker's fork fails (no memory, a process limit), then is interrupted: the first worker, forked
+#: before the pool's thread started, must not be left waiting on its queue
+SECOND_FORK_FAILS = """
+import multiprocessing, os, sys
+import multiprocessing.context as context
+from functools import partial
+from gg_taichi.report import plotting
+
+forks, failure = [], None
+fork = context.ForkProcess._Popen
+def second_fails(process_obj):
+    forks.append(1)
+    if len(forks) % 2 == 0:
+        raise failure
+    return fork(process_obj)
+context.ForkProcess._Popen = staticmethod(second_fails)
+
+def fig(i):
+    return f"figure {i}", ""
+
+os.environ["GG_TAICHI_REPORT_WORKERS"] = "2"
+failure = OSError(11, "Resource temporarily unavailable")
+drawing = plotting.start([partial(fig, i) for i in range(4)])
+try:
+    drawing.result()
+except OSError as exc:
+    print(exc.errno, len(multiprocessing.active_children()))
+failure = KeyboardInterrupt()
+try:
+    plotting.start([partial(fig, i) for i in range(4)])
+except KeyboardInterrupt:
+    print("interrupted", len(multiprocessing.active_children()))
+"""
+
+
+def test_a_worker_forked_before_a_failed_or_interrupted_fork_does_not_outlive_the_drawing():
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", SECOND_FORK_FAILS], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["11", "0", "interrupted", "0"], p.stdout
+
+
 def test_a_best_placed_legend_is_searched_once_a_drawing_and_drawn_where_matplotlib_places_it(monkeypatch):
     from matplotlib.legend import Legend
 
