@@ -6,6 +6,14 @@ import sys
 #: a Python expression: the SciPy modules loaded so far, sorted
 SCIPY_LOADED = "sorted(m for m in sys.modules if m.split('.')[0] == 'scipy')"
 
+#: the first lines of a script: a ProcessPoolExecutor's thread 1 s late to end its workers, as on a busy machine
+#: (CI's hang of 2026-12-21 needed that lateness: the report's figure workers outlived it)
+POOL_THREAD_LATE = ("import time\n"
+                    "import concurrent.futures.process as pool_module\n"
+                    "late = pool_module._ExecutorManagerThread.join_executor_internals\n"
+                    "pool_module._ExecutorManagerThread.join_executor_internals = "
+                    "lambda self: (time.sleep(1.0), late(self))\n")
+
 
 def printed(code: str, timeout: float = 120) -> list[str]:
     """The words ``code`` prints in a new interpreter (``sys`` imported first); its failure fails the test."""

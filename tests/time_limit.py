@@ -62,8 +62,9 @@ def limited(what: str, seconds: float):
     """Raise :class:`Hung` in the code run inside if it still runs after ``seconds``. No limit where
     ``seconds`` <= 0, off the main thread (only it runs signal handlers) or without SIGALRM. Inside another
     limit that ends first, that one holds; inside a longer one, the outer one goes on afterwards with the
-    time it has left. A test that arms SIGALRM or the real-time timer itself turns the limit off. The handler stays once set (SIGALRM is
-    this module's), so that a late alarm never meets the default action, which ends the process."""
+    time it has left. A test that arms SIGALRM or the real-time timer itself turns the limit off. The
+    handler stays once set (SIGALRM is this module's), so that a late alarm never meets the default action,
+    which ends the process."""
     global _phase
     if seconds <= 0 or threading.current_thread() is not threading.main_thread() or not hasattr(signal, "SIGALRM"):
         yield

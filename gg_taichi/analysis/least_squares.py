@@ -56,9 +56,8 @@ def least_squares(residuals: Callable[[np.ndarray], np.ndarray], p0, lower=-np.i
     Stops when a step lowers the sum by less than ``ftol`` of it, is shorter than ``xtol`` of ``|p|``, or the
     gradient of the free parameters is below ``gtol`` of the sum. Where no damped step lowers the sum but the
     gradient is not small, the forward-difference Jacobian is too coarse: the fit goes on with central
-    differences. Raises
-    RuntimeError after ``max_evaluations`` of ``residuals`` (default 200 (k + 1)); ValueError for bounds that
-    cross or a residual not finite at the start."""
+    differences. Raises RuntimeError after ``max_evaluations`` of ``residuals`` (default 200 (k + 1));
+    ValueError for bounds that cross or a residual not finite at the start."""
     p0 = np.atleast_1d(np.asarray(p0, dtype=float))
     k = p0.size
     lo = np.broadcast_to(np.asarray(lower, dtype=float), (k,)).copy()

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from fresh_interpreter import POOL_THREAD_LATE
 from scenes import haff_small, run
 
 from gg_taichi import report
@@ -115,11 +116,8 @@ def test_the_report_command_is_lean_and_ends_without_teardown_but_main_called_fr
 
 
 #: the report command as the process itself, the pool's thread late to end the figure workers (a busy machine)
-LATE_POOL_THREAD = ("import sys, time; import concurrent.futures.process as pool_module; "
-                    "late = pool_module._ExecutorManagerThread.join_executor_internals; "
-                    "pool_module._ExecutorManagerThread.join_executor_internals = "
-                    "lambda self: (time.sleep(1.0), late(self)); "
-                    "from gg_taichi import cli; sys.argv = ['gg-taichi', 'report', {ds!r}, '-o', {out!r}]; cli.main()")
+LATE_POOL_THREAD = POOL_THREAD_LATE + ("import sys; from gg_taichi import cli; "
+                                       "sys.argv = ['gg-taichi', 'report', {ds!r}, '-o', {out!r}]; cli.main()")
 
 
 def test_the_report_command_leaves_no_process_holding_its_output_when_it_ends(good, tmp_path):
@@ -143,25 +141,29 @@ def test_the_report_command_leaves_no_process_holding_its_output_when_it_ends(go
     assert err.strip().splitlines()[-1].startswith(f"wrote: {out} (verdict: "), err
 
 
-def _children(pid: int) -> set[int]:
-    """The live (not zombie) child processes of ``pid``, from /proc."""
-    out = set()
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                stat = open(f"/proc/{entry}/stat").read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(stat[1]) == pid and stat[0] != "Z":
-                out.add(int(entry))
-    return out
+def _state_and_parent(pid: int) -> tuple[str, int] | None:
+    """(state letter, parent's pid) of process ``pid`` from /proc, None if it is gone."""
+    try:
+        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return fields[0], int(fields[1])
 
 
 def _alive(pid: int) -> bool:
-    try:
-        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
+    """Whether ``pid`` runs (a zombie has ended)."""
+    stat = _state_and_parent(pid)
+    return stat is not None and stat[0] != "Z"
+
+
+def _children(pid: int) -> set[int]:
+    """The running child processes of ``pid``."""
+    out = set()
+    for entry in os.listdir("/proc"):
+        stat = _state_and_parent(int(entry)) if entry.isdigit() else None
+        if stat is not None and stat[0] != "Z" and stat[1] == pid:
+            out.add(int(entry))
+    return out
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG and /proc are Linux's")

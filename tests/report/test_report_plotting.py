@@ -1,6 +1,7 @@
 """Drawing (report.plotting): log tick labels without mathtext, and figures drawn while the checks run."""
 
 import numpy as np
+from fresh_interpreter import POOL_THREAD_LATE
 
 from gg_taichi.report import plotting
 from gg_taichi.report.common import Check
@@ -123,17 +124,10 @@ def test_a_figure_added_while_the_workers_draw_is_drawn_next_and_a_dead_worker_f
 
 #: the pool's thread made late to end its workers (as on a busy machine): result() and cancel() must still come
 #: back only once no worker is left, or a process that then ends by os._exit orphans them (CI, 2026-12-21)
-NO_WORKER_LEFT = """
+NO_WORKER_LEFT = POOL_THREAD_LATE + """
 import multiprocessing, os, sys, time
-import concurrent.futures.process as pool_module
 from functools import partial
 from gg_taichi.report import plotting
-
-late = pool_module._ExecutorManagerThread.join_executor_internals
-def join_late(self):
-    time.sleep(1.0)
-    late(self)
-pool_module._ExecutorManagerThread.join_executor_internals = join_late
 
 def fig(i, seconds=0.0):
     time.sleep(seconds)
