@@ -34,6 +34,14 @@ __all__ = ["ti", "init", "current", "generation", "shutdown", "BackendError", "B
 
 ARCHES = ("auto", "cpu", "cuda", "vulkan", "metal")
 
+#: Taichi compile options beside its defaults, per arch; a ``TI_<OPTION>`` in the environment wins over an
+#: entry (Taichi reads those itself). On the CPU, Taichi's CFG pass (store-to-load forwarding and dead-store
+#: elimination over a kernel's whole control-flow graph, in every simplify round) was two thirds of the event
+#: loop's cold compile, and LLVM's O3 after it makes nearly the same code without it (the event loop: 84
+#: loads against 80, the same stores) at the same speed, with every dataset's bits the same
+#: (docs/performance.md, "Taichi's CFG pass"). GPUs keep Taichi's default: not measured there.
+COMPILE_OPTIONS = {"cpu": {"cfg_optimization": False}}
+
 
 class BackendError(RuntimeError):
     """A backend that cannot serve the request (unknown arch, no f64, ...)."""
@@ -161,6 +169,9 @@ def _try_init(arch_name: str, precision: str, threads: int | None, quiet: bool) 
     )
     if threads is not None and arch_name == "cpu":
         kwargs["cpu_max_num_threads"] = int(threads)
+    for option, value in COMPILE_OPTIONS.get(arch_name, {}).items():
+        if not os.environ.get(f"TI_{option.upper()}"):  # as Taichi reads it: empty is unset
+            kwargs[option] = value
     ti.init(**kwargs)
     actual = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     if actual in ("x64", "arm64"):

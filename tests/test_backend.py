@@ -141,3 +141,22 @@ def test_f64_probe_and_loop_cap_on_the_cpu():
     info = backend.current()
     assert backend._supports_f64("cpu") and info.loop_limit is None
     assert not backend._supports_f64("metal")
+
+
+def test_the_cpu_compiles_without_taichis_cfg_pass_unless_the_environment_asks():
+    """backend.COMPILE_OPTIONS: CPU kernels skip Taichi's CFG pass (two thirds of the event loop's cold compile,
+    the same code after LLVM's O3: docs/performance.md); a TI_CFG_OPTIMIZATION of the caller's wins, as Taichi's
+    own variables do, and an empty one is unset (Taichi's reading)."""
+    import os
+
+    from gg_taichi.backend import ti
+
+    assert backend.COMPILE_OPTIONS["cpu"] == {"cfg_optimization": False}
+    if not os.environ.get("TI_CFG_OPTIMIZATION"):
+        assert ti.lang.impl.current_cfg().cfg_optimization is False
+    code = ("from gg_taichi import backend; backend.init('cpu'); "
+            "print(backend.ti.lang.impl.current_cfg().cfg_optimization)")
+    for env_value, want in (("1", "True"), ("0", "False"), ("", "False")):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300,
+                             env=dict(os.environ, TI_CFG_OPTIMIZATION=env_value)).stdout.split()
+        assert out[-1] == want, (env_value, out)
