@@ -4,16 +4,14 @@ import pytest
 
 import background
 
-#: the suite's own Taichi offline cache, beside the user's and larger than Taichi's 100 MiB default: the suite
-#: compiles more kernels than that (every scene, precision and backend it tests), and at the default size Taichi's
-#: LRU cleaning dropped a quarter of the cache whenever a process wrote past it, so every run compiled a share of
-#: its kernels cold again (issue 19). Set before any Taichi program starts, so the tests' subprocesses and
-#: background jobs inherit it; a caller's own TI_OFFLINE_CACHE_FILE_PATH or _MAX_SIZE_OF_FILES wins.
+#: the suite's own Taichi offline cache, beside the user's: a run of the suite compiles ~1700 kernels (54 MB) for
+#: each version of the code, and two versions fill the user's cache (Taichi's default, 100 MiB), which then drops
+#: its least recently used kernels, the user's own scenes among them (their next run compiles cold). Set before
+#: any Taichi program starts, so the tests' subprocesses and background jobs inherit it; a caller's own
+#: TI_OFFLINE_CACHE_FILE_PATH wins.
 SUITE_CACHE = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
                            "gg_taichi", "test-ticache")
-SUITE_CACHE_BYTES = 1 << 30  # Taichi holds the size in a 32-bit int
 os.environ.setdefault("TI_OFFLINE_CACHE_FILE_PATH", SUITE_CACHE)
-os.environ.setdefault("TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES", str(SUITE_CACHE_BYTES))
 # every test phase under a time limit: a hang fails its test, not the whole CI run (tests/time_limit.py)
 from time_limit import (pytest_configure, pytest_runtest_call, pytest_runtest_setup,  # noqa: F401
                         pytest_runtest_teardown)

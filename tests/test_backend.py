@@ -162,18 +162,16 @@ def test_the_cpu_compiles_without_taichis_cfg_pass_unless_the_environment_asks()
         assert out[-1] == want, (env_value, out)
 
 
-def test_the_suite_compiles_into_its_own_offline_cache_of_1_gib():
-    """tests/conftest.py: the session's Taichi and every child it starts use the suite's cache (Taichi's 100 MiB
-    default evicted a quarter of the suite's kernels whenever a process wrote past it), unless the caller chose."""
+def test_the_suite_compiles_into_its_own_offline_cache():
+    """tests/conftest.py: the session's Taichi and every child it starts use the suite's cache, not the user's
+    (two versions of the suite's ~1700 kernels fill Taichi's 100 MiB default), unless the caller chose one."""
     import os
 
     import conftest
     from gg_taichi.backend import ti
 
-    cfg = ti.lang.impl.current_cfg()
-    assert cfg.offline_cache_file_path == os.environ["TI_OFFLINE_CACHE_FILE_PATH"]
-    assert cfg.offline_cache_max_size_of_files == int(os.environ["TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES"])
-    assert conftest.SUITE_CACHE_BYTES == 1 << 30 and conftest.SUITE_CACHE.endswith("gg_taichi/test-ticache")
-    code = "import os; print(os.environ['TI_OFFLINE_CACHE_FILE_PATH'], os.environ['TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES'])"
+    assert ti.lang.impl.current_cfg().offline_cache_file_path == os.environ["TI_OFFLINE_CACHE_FILE_PATH"]
+    assert conftest.SUITE_CACHE.endswith(os.path.join("gg_taichi", "test-ticache"))
+    code = "import os; print(os.environ['TI_OFFLINE_CACHE_FILE_PATH'])"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60).stdout
-    assert out.split() == [os.environ["TI_OFFLINE_CACHE_FILE_PATH"], os.environ["TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES"]]
+    assert out.split() == [os.environ["TI_OFFLINE_CACHE_FILE_PATH"]]
