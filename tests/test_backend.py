@@ -1,5 +1,6 @@
 """The backend module: one init, clear errors, no init at import."""
 
+import os
 import subprocess
 import sys
 
@@ -147,8 +148,6 @@ def test_the_cpu_compiles_without_taichis_cfg_pass_unless_the_environment_asks()
     """backend.COMPILE_OPTIONS: CPU kernels skip Taichi's CFG pass (two thirds of the event loop's cold compile,
     the same code after LLVM's O3: docs/performance.md); a TI_CFG_OPTIMIZATION of the caller's wins, as Taichi's
     own variables do, and an empty one is unset (Taichi's reading)."""
-    import os
-
     from gg_taichi.backend import ti
 
     assert backend.COMPILE_OPTIONS["cpu"] == {"cfg_optimization": False}
@@ -165,8 +164,6 @@ def test_the_cpu_compiles_without_taichis_cfg_pass_unless_the_environment_asks()
 def test_the_suite_compiles_into_its_own_offline_cache():
     """tests/conftest.py: the session's Taichi and every child it starts use the suite's cache, not the user's
     (two versions of the suite's ~1700 kernels fill Taichi's 100 MiB default), unless the caller chose one."""
-    import os
-
     import conftest
     from gg_taichi.backend import ti
 

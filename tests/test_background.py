@@ -11,6 +11,7 @@ import time
 import pytest
 
 import background
+from processes import alive
 
 ECHO = background.argv(sys.executable, "-c", "import os, sys, pathlib; print(os.environ['GG_BACKGROUND_TEST'], "
                        "os.getcwd()); print('err', file=sys.stderr); "
@@ -35,15 +36,6 @@ def runner(tmp_path):
     background.stop()
     background._started.update(saved)
     background._runner = saved_runner
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    with open(f"/proc/{pid}/stat") as f:  # a zombie (exited, not yet reaped by init) is not alive
-        return f.read().split(")")[-1].split()[0] != "Z"
 
 
 def test_a_job_from_the_runner_is_the_job_run_in_place(runner, tmp_path):
@@ -75,9 +67,9 @@ def test_a_job_past_its_timeout_is_killed_with_its_children(runner, tmp_path, wh
     assert time.monotonic() - t0 < 30
     grandchild = int((done.folder / "grandchild.pid").read_text())
     deadline = time.monotonic() + 10
-    while _alive(grandchild) and time.monotonic() < deadline:
+    while alive(grandchild) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert not _alive(grandchild)
+    assert not alive(grandchild)
 
 
 def test_a_runner_that_ended_early_is_an_error(runner):

@@ -12,6 +12,7 @@ import pytest
 import xarray as xr
 
 from fresh_interpreter import POOL_THREAD_LATE
+from processes import alive, children
 from scenes import haff_small, run
 
 from gg_taichi import report
@@ -141,31 +142,6 @@ def test_the_report_command_leaves_no_process_holding_its_output_when_it_ends(go
     assert err.strip().splitlines()[-1].startswith(f"wrote: {out} (verdict: "), err
 
 
-def _state_and_parent(pid: int) -> tuple[str, int] | None:
-    """(state letter, parent's pid) of process ``pid`` from /proc, None if it is gone."""
-    try:
-        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-    except OSError:
-        return None
-    return fields[0], int(fields[1])
-
-
-def _alive(pid: int) -> bool:
-    """Whether ``pid`` runs (a zombie has ended)."""
-    stat = _state_and_parent(pid)
-    return stat is not None and stat[0] != "Z"
-
-
-def _children(pid: int) -> set[int]:
-    """The running child processes of ``pid``."""
-    out = set()
-    for entry in os.listdir("/proc"):
-        stat = _state_and_parent(int(entry)) if entry.isdigit() else None
-        if stat is not None and stat[0] != "Z" and stat[1] == pid:
-            out.add(int(entry))
-    return out
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG and /proc are Linux's")
 def test_a_report_killed_while_its_workers_draw_leaves_no_worker_behind(good, tmp_path):
     """SIGKILL to the report command while its forked children work: they end with it (forked.end_with_parent),
@@ -176,7 +152,7 @@ def test_a_report_killed_while_its_workers_draw_leaves_no_worker_behind(good, tm
     seen, deadline = set(), time.monotonic() + 120
     try:
         while p.poll() is None and time.monotonic() < deadline:
-            now = _children(p.pid)
+            now = children(p.pid)
             seen |= now
             if len(now) >= 2:  # a figure worker at least (the checks' child, or the other worker, beside it)
                 break
@@ -185,9 +161,9 @@ def test_a_report_killed_while_its_workers_draw_leaves_no_worker_behind(good, tm
         p.kill()
         p.wait()
         deadline = time.monotonic() + 20
-        while any(_alive(c) for c in seen) and time.monotonic() < deadline:
+        while any(alive(c) for c in seen) and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert not [c for c in seen if _alive(c)], "children left behind the killed report"
+        assert not [c for c in seen if alive(c)], "children left behind the killed report"
     finally:
         for c in seen:
             try:
