@@ -757,10 +757,12 @@ class EDMD:
                     fast = busy & (rate > self.max_event_rate)
                     if fast.any():
                         k = int(np.argmax(fast))
+                        # dt = 0: the chunk's every pop ran at one instant; count the pops, since at a
+                        # collapse most are touching pairs found receding (round-off), neither collision nor crossing
                         what = (f"{rate[k]:.3g} events per particle per unit time at t = {after[k]:.6g} exceed"
                                 if np.isfinite(rate[k]) else
-                                f"{int(now[k] - events[k])} events ran without time advancing at t = "
-                                f"{after[k]:.6g}, beyond")
+                                f"{int(popped[k])} events ran without time advancing at t = {after[k]:.6g} "
+                                f"({int(now[k] - events[k])} of them collisions or crossings), beyond")
                         raise CollapseError(
                             f"{what} engine.max_events_per_particle_per_time = {self.max_event_rate:g} "
                             f"(inelastic collapse); {COLLAPSE_REMEDY}")

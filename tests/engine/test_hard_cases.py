@@ -5,6 +5,8 @@ deep cooling and its momentum drift: test_sampling.py).
 The engine must never hang, never let spheres overlap and never fail silently.
 """
 
+import re
+
 import numpy as np
 import pytest
 
@@ -143,6 +145,16 @@ def test_collapse_detected_by_the_event_rate_bound():
     # per unit time at T0): it trips first, with the rate in the message
     with pytest.raises(CollapseError, match="max_events_per_particle_per_time"):
         collapse_run(max_event_rate=2e3)
+
+
+def test_a_collapse_at_one_instant_names_the_events_that_ran_there():
+    # the bound of the hard-case spec (1e4): the gas's rate stays below it until a chunk of events runs at
+    # one instant, mostly touching pairs found receding; the message counts those events (it once read "0")
+    with pytest.raises(CollapseError) as stop:
+        collapse_run(max_event_rate=1e4)
+    ran = re.search(r"(\d+) events ran without time advancing at t = \S+ \((\d+) of them", str(stop.value))
+    assert ran, str(stop.value)
+    assert int(ran.group(1)) == max(100_000, 200 * DENSE.n_particles) > int(ran.group(2)), str(stop.value)
 
 
 @pytest.mark.parametrize("reg", [Regularization(tc=1e-5), Regularization(v_star=1e-4)], ids=["tc", "v_star"])
