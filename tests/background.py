@@ -12,6 +12,7 @@ the moment it runs changes. A test run without the session's runner (a job not s
 job itself. Usage in a test module::
 
     JOBS = {"name": background.call("package.module:function", arg, ...)}   # or background.argv(...)
+    # a test's own helper: background.call("test_x:helper", arg, job_path=background.paths_of(__file__))
 
     @pytest.mark.background("name")
     def test_x(tmp_path):
@@ -34,6 +35,7 @@ from pathlib import Path
 
 #: the code of a ``call`` job's child: import the function, call it, its return value as JSON
 _CALL = ("import importlib, json, pathlib, sys\n"
+         "sys.path[:0] = json.loads(sys.argv[5])\n"
          "mod, fn = sys.argv[1].split(':')\n"
          "value = getattr(importlib.import_module(mod), fn)(*json.loads(sys.argv[2]), **json.loads(sys.argv[3]))\n"
          "pathlib.Path(sys.argv[4]).write_text(json.dumps(value))\n")
@@ -63,11 +65,19 @@ def argv(*args: str, env: dict | None = None, files: dict | None = None, timeout
                files=tuple((files or {}).items()))
 
 
-def call(target: str, *args, job_timeout: float = 900.0, **kwargs) -> Job:
+def call(target: str, *args, job_timeout: float = 900.0, job_path: tuple[str, ...] = (), **kwargs) -> Job:
     """A job that calls ``target`` ("module:function") with JSON-able ``args`` in a fresh Python process; its
-    result's ``value`` is the function's return value, through JSON (a failed call raises)."""
-    return Job((sys.executable, "-c", _CALL, target, json.dumps(args), json.dumps(kwargs), "{dir}/value.json"),
-               (), job_timeout, returns_value=True)
+    result's ``value`` is the function's return value, through JSON (a failed call raises). ``job_path``: folders
+    put first on the child's ``sys.path``, as pytest puts a test module's (``paths_of(__file__)``), so that a
+    test's own helpers can run as the job."""
+    return Job((sys.executable, "-c", _CALL, target, json.dumps(args), json.dumps(kwargs), "{dir}/value.json",
+                json.dumps([str(p) for p in job_path])), (), job_timeout, returns_value=True)
+
+
+def paths_of(test_file: str) -> tuple[str, ...]:
+    """The ``job_path`` that imports what the test module ``test_file`` imports: its folder, then tests/."""
+    here, tests = Path(test_file).resolve().parent, Path(__file__).resolve().parent
+    return (str(here),) if here == tests else (str(here), str(tests))
 
 
 @dataclass

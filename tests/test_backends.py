@@ -54,7 +54,7 @@ def gpu_backends():
 def _checks_job(arch: str, precision: str) -> background.Job:
     """backend_checks.py for (arch, precision) in its own process (one backend per process), its JSON in the
     job's folder. The CPU only provides the reference the GPU is compared with: its own checks (reference
-    windows, invariants, determinism, the SBM) run in-process in tests/engine and tests/test_sbm_model.py."""
+    windows, invariants, determinism, the SBM) run elsewhere in the suite, in tests/engine and tests/sbm."""
     only = ["reference"] if arch == "cpu" else []
     return background.argv(sys.executable, str(HERE / "backend_checks.py"), arch, precision, "{dir}/results.json",
                            *only, env={"PYTHONPATH": str(HERE.parent)})

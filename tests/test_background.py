@@ -19,6 +19,18 @@ ECHO = background.argv(sys.executable, "-c", "import os, sys, pathlib; print(os.
                        env={"GG_BACKGROUND_TEST": "env"}, files={"given.txt": "given"})
 SQUARE = background.call("math:pow", 3.0, 2.0)
 FAILS = background.call("math:sqrt", "not a number")
+#: a helper of this test module, called in the child: its folder on the child's sys.path (background.paths_of)
+HELPER = background.call("test_background:doubled", 21, job_path=background.paths_of(__file__))
+HELPER_UNREACHABLE = background.call("test_background:doubled", 21)
+
+
+def doubled(x):
+    """The helper HELPER calls, and what it imports: a module that only the tests' folder holds."""
+    import processes  # noqa: F401
+
+    return 2 * x
+
+
 #: a child that starts a grandchild, reports its pid and outlives a 1 s timeout
 STUCK = background.argv(sys.executable, "-c", "import subprocess, sys, time; "
                         "g = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)']); "
@@ -49,6 +61,17 @@ def test_a_job_from_the_runner_is_the_job_run_in_place(runner, tmp_path):
         assert (done.returncode, done.stdout, done.stderr) == (3, f"env {os.getcwd()}\n", "err\n")
         assert (done.folder / "made.txt").read_text() == "made" and (done.folder / "given.txt").read_text() == "given"
     assert background.result("square", SQUARE, tmp_path / "sq").value == 9.0
+
+
+def test_a_call_reaches_its_test_modules_helpers_through_job_path(runner, tmp_path):
+    runner({"helper": HELPER, "unreachable": HELPER_UNREACHABLE})
+    assert background.result("helper").value == 42
+    with pytest.raises(RuntimeError, match="ModuleNotFoundError: No module named 'test_background'"):
+        background.result("unreachable")
+    here = background.paths_of(__file__)
+    assert here == (os.path.dirname(os.path.abspath(__file__)),)
+    sub = os.path.join(here[0], "engine", "test_x.py")
+    assert background.paths_of(sub) == (os.path.dirname(sub), here[0])  # a subfolder's module: it, then tests/
 
 
 def test_a_failed_call_raises_with_the_childs_stderr(runner):

@@ -2,16 +2,19 @@
 stderr that names the key or file and the fix, no traceback, and nothing written.
 
 Each case runs ``python -m gg_taichi.cli`` in a subprocess, from an empty working folder (so a
-default ``data/`` would show), with ``-o`` into an empty output folder. Most cases fail in spec
-validation before Taichi starts.
+default ``data/`` would show), with ``-o`` into an empty output folder; the cases run one after another
+in a job beside the other tests (tests/background.py). Most cases fail in spec validation before Taichi
+starts.
 """
 
-import os
+import hashlib
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
+import background
 from cli_spec import GOOD
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
@@ -137,8 +140,8 @@ def _foreign_netcdf(path):
         nc.title = "not from gg-taichi"
 
 
-def _launch(root, case):
-    """Set up the case's folder and start its command line (not waiting for it)."""
+def _run(root, case):
+    """Set up the case's folder and run its command line: (exit code, stdout, stderr, state before)."""
     name, text, argv, _, no_f64 = case
     tmp = root / name
     out, cwd = tmp / "out", tmp / "cwd"
@@ -148,35 +151,35 @@ def _launch(root, case):
         (tmp / "spec.yaml").write_text(text)
     (tmp / "blocker").write_text(BLOCKER_TEXT)
     _foreign_netcdf(tmp / "foreign.nc")
-    subs = dict(spec=tmp / "spec.yaml", out=out, tmp=tmp)
+    subs = dict(spec=str(tmp / "spec.yaml"), out=str(out), tmp=str(tmp))
     head = ["-c", NO_F64] if no_f64 else ["-m", "gg_taichi.cli"]
     state = dict(subs=subs, before=sorted(p.name for p in tmp.iterdir()),
-                 foreign=(tmp / "foreign.nc").read_bytes())
-    proc = subprocess.Popen([sys.executable, *head, *(a.format(**subs) for a in argv)], cwd=cwd, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
-    return proc, state
+                 foreign=hashlib.sha256((tmp / "foreign.nc").read_bytes()).hexdigest())
+    try:
+        p = subprocess.run([sys.executable, *head, *(a.format(**subs) for a in argv)], cwd=cwd, text=True,
+                           capture_output=True, stdin=subprocess.DEVNULL, timeout=120)
+        return p.returncode, p.stdout, p.stderr, state
+    except subprocess.TimeoutExpired as exc:  # this case fails alone; run() killed the process
+        out_text, err_text = (x.decode() if isinstance(x, bytes) else (x or "") for x in (exc.stdout, exc.stderr))
+        return None, out_text, err_text + "\n(killed: still running after 120 s)", state
+
+
+def run_cases(folder: str) -> dict:
+    """The job (in a child process, one case after another, beside the other tests: tests/background.py):
+    name -> (exit code, stdout, stderr, state before) of every case, each in its folder under ``folder``."""
+    return {case[0]: _run(Path(folder), case) for case in CASES}
+
+
+JOBS = {"bad-input": background.call("test_bad_input:run_cases", "{dir}", job_path=background.paths_of(__file__))}
 
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
-    """Every case's command line, run a few at a time (the cases are independent)."""
-    root = tmp_path_factory.mktemp("bad-input")
-    done, pending, queue = {}, [], list(CASES)
-    while queue or pending:
-        while queue and len(pending) < max(2, os.cpu_count() or 1):
-            case = queue.pop(0)
-            pending.append((case[0], *_launch(root, case)))
-        name, proc, state = pending.pop(0)
-        try:
-            stdout, stderr = proc.communicate(timeout=120)
-        except subprocess.TimeoutExpired:  # this case fails alone; the process does not outlive the test
-            proc.kill()
-            stdout, stderr = proc.communicate()
-            stderr += "\n(killed: still running after 120 s)"
-        done[name] = (proc.returncode, stdout, stderr, state)
-    return done
+    """Every case's result, from the job."""
+    return background.result("bad-input", JOBS["bad-input"], tmp_path_factory.mktemp("bad-input")).value
 
 
+@pytest.mark.background("bad-input")
 @pytest.mark.parametrize("name,fragments", [pytest.param(c[0], c[3], id=c[0]) for c in CASES])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(results, name, fragments):
     code, stdout, stderr, state = results[name]
@@ -186,7 +189,7 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(results, name, fragm
     assert len(lines) == 1, stderr
     line = lines[0]
     assert line.startswith("gg-taichi: "), line
-    subs = state["subs"]
+    subs = {k: Path(v) for k, v in state["subs"].items()}
     for frag in fragments:
         assert frag.format(**subs) in line, (frag, line)
     # nothing written: no dataset, no temporary or probe file, no default data/ or reports/
@@ -195,4 +198,4 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(results, name, fragm
     assert list((tmp / "cwd").iterdir()) == []
     assert sorted(p.name for p in tmp.iterdir()) == state["before"]
     assert (tmp / "blocker").read_text() == BLOCKER_TEXT
-    assert (tmp / "foreign.nc").read_bytes() == state["foreign"]
+    assert hashlib.sha256((tmp / "foreign.nc").read_bytes()).hexdigest() == state["foreign"]

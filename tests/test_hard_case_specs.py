@@ -1,21 +1,22 @@
 """Every spec in experiments/hard-cases/ runs to its stated outcome (issue 7).
 
-Each spec is run as a user would run it (f64 in this process through the harness,
-f32 through the CLI in a child process, since a process has one Taichi
-precision: every f32 spec in one ``gg-taichi run a.yaml b.yaml`` call, as
-``make hard-cases`` runs them, which gives each the bits of a run of its own) and
-its dataset is judged by the report's stability checks: no check may fail, and
-the checks each case exists for must pass.
+Each spec is run as a user would run it, through the CLI in a child process: one ``gg-taichi run a.yaml
+b.yaml ...`` call per precision (a process has one Taichi precision), as ``make hard-cases`` runs them, which
+gives each the bits of a run of its own (tests/test_cli.py). Its dataset is judged by the report's stability
+checks: no check may fail, and the checks each case exists for must pass; its page renders. The calls and the
+judging are jobs beside the other tests (tests/background.py), which read their results.
 """
 
 import re
+import subprocess
 import sys
+import traceback
 from pathlib import Path
 
 import pytest
 
 import background
-from gg_taichi import harness, report, specs
+from gg_taichi import report, specs
 
 pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make test-fast leaves them out
 
@@ -45,63 +46,77 @@ def test_every_hard_case_spec_has_an_outcome():
     assert {p.stem for p in HARD.glob("*.yaml")} == set(OUTCOMES)
 
 
-def _precision(name):
-    return specs.load_spec(HARD / f"{name}.yaml").backend.precision
-
-
-def _is_f32(name) -> bool:
-    """Whether a case's spec asks for f32 (a missing or invalid spec is not: its own test then fails on it)."""
+def _precision(name) -> str:
+    """A case's precision; f64 for a missing or invalid spec (its own test then fails on it)."""
     try:
-        return _precision(name) == "f32"
+        return specs.load_spec(HARD / f"{name}.yaml").backend.precision
     except (OSError, specs.SpecError):
-        return False
+        return "f64"
 
 
-#: every f32 case through one CLI call (one child process, one compile of the scene they share), run beside
-#: the other tests (tests/background.py)
-F32 = [n for n in sorted(OUTCOMES) if _is_f32(n)]
-JOBS = {"hard-cases-f32": background.argv(sys.executable, "-m", "gg_taichi.cli", "run",
-                                          *(str(HARD / f"{n}.yaml") for n in F32),
-                                          "--out-dir", "{dir}/f32", "--no-progress")}
+PRECISION = {n: _precision(n) for n in sorted(OUTCOMES)}
+
+
+def judge(precision: str, folder: str) -> dict:
+    """The job (in a child process): every case of ``precision`` through one CLI call, then each dataset's checks
+    and page. name -> code (its exit code), stop (the call's stderr lines about it), stderr, checks (name ->
+    [verdict, reason]), verdict and page_bytes of its page, error (a traceback of the judging, else "")."""
+    names = [n for n in sorted(OUTCOMES) if PRECISION[n] == precision]
+    out = Path(folder) / precision
+    proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "run", *(str(HARD / f"{n}.yaml") for n in names),
+                           "--out-dir", str(out), "--no-progress"], capture_output=True, text=True,
+                          stdin=subprocess.DEVNULL, timeout=600)
+    lines = proc.stderr.strip().splitlines()
+    codes = dict.fromkeys(names, proc.returncode)
+    if proc.returncode and len(names) > 1:  # the CLI's last line then names each spec's exit code
+        codes = {n: int(c) for n, c in re.findall(r"([\w.-]+): exit (\d+)", lines.pop())}
+    judged = {}
+    for n in names:
+        got = dict(code=codes.get(n), stop=[ln for ln in lines if ln.startswith(f"gg-taichi: {n}: ")],
+                   stderr=proc.stderr[-3000:], checks={}, verdict=None, page_bytes=0, error="")
+        try:
+            path = out / f"{n}.nc"
+            got["checks"] = {c.name: [c.verdict, c.reason] for c in report.run_checks(report.load(path))}
+            page, got["verdict"] = report.write_report([path], out / f"{n}.html")
+            got["page_bytes"] = page.stat().st_size
+        except Exception:  # this case fails alone, with the traceback
+            got["error"] = traceback.format_exc()
+        judged[n] = got
+    return judged
+
+
+JOBS = {f"hard-cases-{p}": background.call("test_hard_case_specs:judge", p, "{dir}",
+                                           job_path=background.paths_of(__file__))
+        for p in sorted(set(PRECISION.values()))}
 
 
 @pytest.fixture(scope="module")
-def f32_runs(tmp_path_factory):
-    """name -> (its exit code, the call's stderr, its dataset) of the f32 cases' one CLI call."""
-    proc = background.result("hard-cases-f32", JOBS["hard-cases-f32"], tmp_path_factory.mktemp("f32"))
-    codes = dict.fromkeys(F32, proc.returncode)
-    if proc.returncode and len(F32) > 1:  # the CLI's last line then names each spec's exit code
-        codes = {n: int(c) for n, c in re.findall(r"([\w.-]+): exit (\d+)", proc.stderr.strip().splitlines()[-1])}
-        assert set(codes) == set(F32), proc.stderr[-3000:]
-    return {n: (codes[n], proc.stderr, proc.folder / "f32" / f"{n}.nc") for n in F32}
+def judged(tmp_path_factory):
+    """precision -> the judge job's result, waited for (or run here) at its first use."""
+    done = {}
+
+    def of(precision):
+        if precision not in done:
+            name = f"hard-cases-{precision}"
+            done[precision] = background.result(name, JOBS[name], tmp_path_factory.mktemp(name)).value
+        return done[precision]
+    return of
 
 
-def run_case(name, tmp_path, request):
-    if name in F32:
-        return request.getfixturevalue("f32_runs")[name]
-    out = tmp_path / f"{name}.nc"
-    try:
-        harness.run_spec(specs.load_spec(HARD / f"{name}.yaml"), out, progress=False, log=lambda m: None)
-        return 0, "", out
-    except harness.RunStopped as exc:
-        return 3, str(exc), out
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.background("hard-cases-f32")) if n in F32 else n
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.background(f"hard-cases-{PRECISION[n]}"))
                                   for n in sorted(OUTCOMES)])
-def test_hard_case(name, tmp_path, request):
-    code, message, out = run_case(name, tmp_path, request)
+def test_hard_case(name, judged):
+    got = judged(PRECISION[name])[name]
     want_code, must_pass = OUTCOMES[name]
-    assert code == want_code, message
-    if code == 3:  # one line that names the remedy; every sample so far kept
-        assert "\n" not in message.strip() and "restitution.tc" in message
-    checks = {c.name: c for c in report.run_checks(report.load(out))}
-    failed = {k: c.reason for k, c in checks.items() if c.verdict == "fail"}
+    assert got["code"] == want_code, got["stderr"]
+    if got["code"] == 3:  # one line that names the remedy; every sample so far kept
+        assert len(got["stop"]) == 1 and "restitution.tc" in got["stop"][0], got["stop"]
+    assert not got["error"], got["error"]
+    failed = {k: reason for k, (verdict, reason) in got["checks"].items() if verdict == "fail"}
     assert not failed, failed
     for k in must_pass:
-        assert k in checks and checks[k].verdict == "pass", (k, checks.get(k))
-    # and the page renders (figures of odd data: N = 1 has no gap, a collapse ends early)
-    page, verdict = report.write_report([out], tmp_path / f"{name}.html")
-    # the checks a case exists for pass (above); others may be undecided at 2-4 replicas, never failed, and a
-    # declared stop (collapse-eps0.2: expect: {stop: collapse}) is the case's outcome, not an incomplete run
-    assert verdict in ("pass", "inconclusive") and page.stat().st_size > 10_000, verdict
+        assert k in got["checks"] and got["checks"][k][0] == "pass", (k, got["checks"].get(k))
+    # and the page renders (figures of odd data: N = 1 has no gap, a collapse ends early); the checks a case
+    # exists for pass (above); others may be undecided at 2-4 replicas, never failed, and a declared stop
+    # (collapse-eps0.2: expect: {stop: collapse}) is the case's outcome, not an incomplete run
+    assert got["verdict"] in ("pass", "inconclusive") and got["page_bytes"] > 10_000, got["verdict"]

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+import background
 import time_limit
 
 pytestmark = pytest.mark.slow  # a pytest session in a subprocess
@@ -35,22 +36,33 @@ def test_quick():
 '''
 
 
-def test_a_phase_over_the_limit_fails_with_where_it_was_and_the_session_goes_on(tmp_path):
-    (tmp_path / "test_hangs.py").write_text(HANGS)
+def run_hangs(folder: str) -> dict:
+    """The job (a child process beside the other tests: tests/background.py): HANGS in a pytest session of its
+    own with a 2 s limit a phase; its exit code, output and wall time."""
+    (Path(folder) / "test_hangs.py").write_text(HANGS)
     env = {**os.environ, "GG_TAICHI_TEST_LIMIT": "2", "PYTHONPATH": str(Path(__file__).parent)}
     start = time.monotonic()
     p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "time_limit", "-p", "no:cacheprovider",
-                        "test_hangs.py"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
-    elapsed = time.monotonic() - start
-    out = p.stdout
-    assert p.returncode == 1, out + p.stderr
+                        "test_hangs.py"], capture_output=True, text=True, env=env, cwd=folder, timeout=300)
+    return dict(returncode=p.returncode, stdout=p.stdout, stderr=p.stderr, elapsed=time.monotonic() - start)
+
+
+JOBS = {"time-limit-hangs": background.call("test_time_limit:run_hangs", "{dir}",
+                                            job_path=background.paths_of(__file__))}
+
+
+@pytest.mark.background("time-limit-hangs")
+def test_a_phase_over_the_limit_fails_with_where_it_was_and_the_session_goes_on(tmp_path):
+    p = background.result("time-limit-hangs", JOBS["time-limit-hangs"], tmp_path).value
+    out = p["stdout"]
+    assert p["returncode"] == 1, out + p["stderr"]
     assert "2 failed, 1 passed, 1 error" in out, out
     for name, phase, line in (("test_waits_on_a_child", "call", 'subprocess.run([sys.executable, "-c"'),
                               ("test_spins_in_python", "call", "while True"),
                               ("test_set_up_slowly", "setup", "time.sleep(60)")):
         assert f"Hung: test_hangs.py::{name} ({phase}): still running after 2 s" in out, (name, out)
         assert line in out, (name, out)
-    assert elapsed < 45, elapsed  # no 60 s child or sleep waited for
+    assert p["elapsed"] < 45, p["elapsed"]  # no 60 s child or sleep waited for
 
 
 def test_a_limit_inside_another_gives_the_outer_one_back_and_a_late_alarm_is_ignored():

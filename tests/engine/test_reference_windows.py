@@ -1,7 +1,8 @@
 """The engine's collisions equal an independent brute-force reference, in windows.
 
 Hard-sphere dynamics is chaotic, so two codes are compared over windows of 100
-collisions started from the same state, repeated along a 1e4-collision run.  The reference
+collisions started from the same state, repeated along a 1e4-collision run (the three runs in a
+job beside the other tests: tests/background.py).  The reference
 keeps its pairs' predictions between collisions (~5x faster than searching all pairs every
 time); ``test_reference_forms_agree`` holds it to the search of all pairs.
 """
@@ -9,6 +10,7 @@ time); ``test_reference_forms_agree`` holds it to the search of all pairs.
 import numpy as np
 import pytest
 
+import background
 from gg_taichi.engine import Box, ConstantRestitution, ViscoelasticRestitution, pool
 from reference_edmd import next_collisions, next_collisions_brute
 
@@ -62,12 +64,38 @@ def _windows(box, law, n_windows, seed, window=WINDOW, temperature=1.0):
     return compared
 
 
-@pytest.mark.parametrize("law", [ConstantRestitution(1.0), ConstantRestitution(0.8),
-                                 ViscoelasticRestitution(0.2, 0.024)],
-                         ids=["elastic", "eps0.8", "viscoelastic"])
-def test_windows_along_a_run(law):
-    # N = 64 at the paper's density: L = 16, 8 cells per side; 100 windows x 100 collisions
-    assert _windows(Box(64, 16.0), law, n_windows=100, seed=11) == 100
+#: the laws of the runs along which windows are compared
+ALONG = {"elastic": ConstantRestitution(1.0), "eps0.8": ConstantRestitution(0.8),
+         "viscoelastic": ViscoelasticRestitution(0.2, 0.024)}
+
+
+def windows_along_runs() -> dict:
+    """The job (a child process beside the other tests: tests/background.py): law -> the windows compared
+    along its run, or the first disagreement's message. N = 64 at the paper's density: L = 16, 8 cells per
+    side; 100 windows x 100 collisions."""
+    compared = {}
+    for name, law in ALONG.items():
+        try:
+            compared[name] = _windows(Box(64, 16.0), law, n_windows=100, seed=11)
+        except AssertionError as exc:
+            compared[name] = f"{type(exc).__name__}: {exc}"
+    return compared
+
+
+JOBS = {"reference-windows": background.call("test_reference_windows:windows_along_runs",
+                                             job_path=background.paths_of(__file__))}
+
+
+@pytest.fixture(scope="module")
+def along(tmp_path_factory):
+    return background.result("reference-windows", JOBS["reference-windows"],
+                             tmp_path_factory.mktemp("reference-windows")).value
+
+
+@pytest.mark.background("reference-windows")
+@pytest.mark.parametrize("law", list(ALONG))
+def test_windows_along_a_run(law, along):
+    assert along[law] == 100
 
 
 def test_windows_with_wider_cells():

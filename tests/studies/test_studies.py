@@ -1,5 +1,7 @@
 """The SBM speed-against-error study: dataset, exact at the floor, Euler first order."""
 
+from pathlib import Path
+
 import pytest
 import xarray as xr
 
@@ -10,11 +12,32 @@ from gg_taichi import report, specs, studies
 SPEC = sbm_ultraslow("study-small", 4000, 60.0, 8, 0.8, replicas=2, seed=11)
 
 
+def sbm_study(folder: str) -> str:
+    """A job (a child process beside the other tests: tests/background.py): the SBM study of SPEC; its dataset."""
+    return str(studies.sbm_speed_error(specs.parse_spec(SPEC), [0.1, 0.2, 0.4, 0.8], Path(folder) / "s.nc",
+                                       log=lambda m: None))
+
+
+def study_file(doc: dict, folder: str) -> str:
+    """A job: the study ``doc`` from its file, as ``gg-taichi study`` runs it; its dataset."""
+    path = write_study(Path(folder), doc)
+    return str(studies.run_study_file(path, Path(folder) / "out.nc", log=lambda m: None))
+
+
+def _job(name, *args):
+    return background.call(f"test_studies:{name}", *args, job_path=background.paths_of(__file__))
+
+
+def _dataset(tmp_path, name):
+    """The dataset of job ``name`` of JOBS, opened."""
+    return xr.open_dataset(background.result(name, JOBS[name], tmp_path / name).value)
+
+
 @pytest.mark.slow
+@pytest.mark.background("study-sbm")
 def test_study_dataset_and_checks(tmp_path):
-    out = studies.sbm_speed_error(specs.parse_spec(SPEC), [0.1, 0.2, 0.4, 0.8], tmp_path / "s.nc",
-                                  log=lambda m: None)
-    ds = xr.open_dataset(out)
+    ds = _dataset(tmp_path, "study-sbm")
+    out = ds.encoding["source"]
     # exact, midpoint, euler over the 4 caps, and the exact integrator without a cap (dt = inf)
     assert dict(ds.sizes) == {"integrator": 3, "dt": 5} and list(ds.integrator.values) == ["exact", "midpoint", "euler"]
     assert np.isinf(ds.dt.values[-1])
@@ -67,6 +90,17 @@ def run_file(tmp_path, doc):
     return path, xr.open_dataset(out)
 
 
+#: the studies of the slow tests below (jobs: JOBS)
+ENSEMBLE = {"study": "edmd-ensemble-error", "scene": PAPER, "points": [[125, 4], [125, 16], [500, 16]], "n_lags": 5}
+PRECISION = {"study": "edmd-precision", "threads": 1,
+             "scene": dict(PAPER, system={"n_particles": 250, "box_length": 25.198421}, replicas=2,
+                           sampling={"t_end": 300.0, "log_samples": 30}),
+             "cases": [{"label": "eps=1", "set": {"restitution.value": 1.0}}]}
+TAMSD_GRID = {"study": "tamsd-grid", "factors": [1, 2, 8, 32], "lags": [32, 256],
+              "scene": dict(PAPER, system={"n_particles": 250, "box_length": 25.198421}, replicas=2,
+                            sampling={"t_end": 2048.0, "log_samples": 20, "uniform_dt": 1.0})}
+
+
 def assert_schema(ds, study, default):
     """The documented study schema: point labels, wall_s, err_*/floor_*, attrs."""
     assert ds.attrs["study"] == study
@@ -86,14 +120,13 @@ def assert_schema(ds, study, default):
 
 
 @pytest.mark.slow
+@pytest.mark.background("study-ensemble")
 def test_ensemble_error_floor_scales_as_inverse_sqrt_of_ensemble(tmp_path):
     """Jackknife SEs of tau0 and of the TAMSD exponent fall as (N R)^-1/2; errors within floors.
 
     Tolerance from the spread of a jackknife SE over R replicas: sd(ln SE) ~ 1/sqrt(2(R-1)).
     """
-    doc = {"study": "edmd-ensemble-error", "scene": PAPER, "points": [[125, 4], [125, 16], [500, 16]],
-           "n_lags": 5}
-    path, ds = run_file(tmp_path, doc)
+    ds = _dataset(tmp_path, "study-ensemble")
     assert_schema(ds, "edmd-ensemble-error", "N=1000 x 4 replicas")
     assert list(ds.point.values) == ["N=125 x 4 replicas", "N=125 x 16 replicas", "N=500 x 16 replicas"]
     x = np.log(ds.ensemble_size.values.astype(float))
@@ -129,13 +162,10 @@ def test_ensemble_study_refuses_a_window_without_lags(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.background("study-precision")
 def test_precision_f32_drifts_more_than_f64_at_eps_1(tmp_path):
     """Elastic gas: f64 keeps T to round-off, f32 drifts by orders of magnitude more; no overlaps."""
-    scene = dict(PAPER, system={"n_particles": 250, "box_length": 25.198421}, replicas=2,
-                 sampling={"t_end": 300.0, "log_samples": 30})
-    doc = {"study": "edmd-precision", "scene": scene, "threads": 1,
-           "cases": [{"label": "eps=1", "set": {"restitution.value": 1.0}}]}
-    _, ds = run_file(tmp_path, doc)
+    ds = _dataset(tmp_path, "study-precision")
     assert_schema(ds, "edmd-precision", "f64 eps=1")
     e = dict(zip(ds.precision.values, ds.err_energy.values))
     p = dict(zip(ds.precision.values, ds.err_momentum.values))
@@ -147,11 +177,9 @@ def test_precision_f32_drifts_more_than_f64_at_eps_1(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.background("study-tamsd-grid")
 def test_tamsd_grid_coarser_costs_less_and_errs_more(tmp_path):
-    scene = dict(PAPER, system={"n_particles": 250, "box_length": 25.198421}, replicas=2,
-                 sampling={"t_end": 2048.0, "log_samples": 20, "uniform_dt": 1.0})
-    doc = {"study": "tamsd-grid", "scene": scene, "factors": [1, 2, 8, 32], "lags": [32, 256]}
-    _, ds = run_file(tmp_path, doc)
+    ds = _dataset(tmp_path, "study-tamsd-grid")
     assert_schema(ds, "tamsd-grid", "dt=1 (x1)")
     wall, mem = ds.wall_s.values, ds.peak_memory.values
     assert wall[-1] < wall[0] / 4 and mem[-1] < mem[0] / 4 and np.all(np.diff(mem) < 0)
@@ -241,7 +269,12 @@ JOBS = {"study-sbm-dt": background.argv(*_STUDY, "{dir}/sbm.yaml", "-o", "{dir}/
                                         files={"sbm.yaml": _SMALL_SBM}, timeout=300),
         "study-grid-dt": background.argv(*_STUDY, "{dir}/grid.yaml", "-o", "{dir}/g.nc", "--dt", "0.1", timeout=300,
                                          files={"grid.yaml": yaml.safe_dump({"study": "tamsd-grid", "scene": PAPER,
-                                                                             "lags": [1024]})})}
+                                                                             "lags": [1024]})}),
+        # the slow studies above, each in a child beside the other tests
+        "study-sbm": _job("sbm_study", "{dir}"),
+        "study-ensemble": _job("study_file", ENSEMBLE, "{dir}"),
+        "study-precision": _job("study_file", PRECISION, "{dir}"),
+        "study-tamsd-grid": _job("study_file", TAMSD_GRID, "{dir}")}
 
 
 @pytest.mark.slow

@@ -1,10 +1,13 @@
-"""Underdamped scaled Brownian motion, Eqs. (8)-(9): closed forms against ODE/quadrature."""
+"""Underdamped scaled Brownian motion, Eqs. (8)-(9): closed forms against ODE/quadrature (the slow references in
+a job beside the other tests: tests/background.py)."""
 
 import warnings
 
 import numpy as np
 import pytest
 from scipy import integrate
+
+import background
 
 from gg_taichi.theory import (
     c_beta, kinetic_parameters, sbm_diffusivity, sbm_msd, sbm_tamsd, sbm_tau_v,
@@ -34,14 +37,43 @@ def dblquad(f, a, b, g, h, epsrel=1e-10):
         return integrate.dblquad(f, a, b, g, h, epsabs=0.0, epsrel=epsrel)[0]
 
 
+# ------------------------------------------------------------------ the brute-force references, in a job
+T_VARIANCE = [0.1, 1.0, 10.0, 100.0, 1e3]  # times of <v^2> against the ODE
+VARIANCE_CASES = [(alpha, v2) for alpha in (0.0, 1 / 6, 0.5) for v2 in (None, 0.3)]  # (alpha, v2_initial)
+MSD_CASES = [(t, alpha) for t in (0.3, 4.0, 40.0) for alpha in (0.0, 1 / 6)]  # (t, alpha) of the MSD's dblquad
+
+
+def references() -> dict:
+    """The job (a child process beside the other tests: tests/background.py): the ODE's <v^2> at T_VARIANCE for
+    each VARIANCE_CASES entry, and 6 x the double integral of the correlator for each MSD_CASES entry, keyed by
+    repr of the case."""
+    out = {}
+    for alpha, v2 in VARIANCE_CASES:
+        w0 = KP.D0 / KP.tau_v0 if v2 is None else v2
+        out[repr((alpha, v2))] = ode_variance(np.array(T_VARIANCE), *P, alpha, w0).tolist()
+    for t, alpha in MSD_CASES:
+        c = lambda t1, t2: sbm_velocity_correlation(t1, t2, *SMALL, alpha=alpha)  # noqa: E731
+        out[repr((t, alpha))] = 6 * dblquad(c, 0.0, t, lambda x: 0.0, lambda x: x)
+    return out
+
+
+JOBS = {"sbm-theory-references": background.call("test_sbm:references", job_path=background.paths_of(__file__))}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    return background.result("sbm-theory-references", JOBS["sbm-theory-references"],
+                             tmp_path_factory.mktemp("sbm-theory-references")).value
+
+
 # ------------------------------------------------------------------ <v^2> and correlator
+@pytest.mark.background("sbm-theory-references")
 @pytest.mark.parametrize("alpha", [0.0, 1 / 6, 0.5])
 @pytest.mark.parametrize("v2_initial", [None, 0.3])
-def test_velocity_variance_against_ode(alpha, v2_initial):
-    t = np.array([0.1, 1.0, 10.0, 100.0, 1e3])
-    w0 = KP.D0 / KP.tau_v0 if v2_initial is None else v2_initial
+def test_velocity_variance_against_ode(alpha, v2_initial, reference):
+    t = np.array(T_VARIANCE)
     got = sbm_velocity_variance(t, *P, alpha=alpha, v2_initial=v2_initial)
-    assert got == pytest.approx(ode_variance(t, *P, alpha, w0), rel=1e-7)
+    assert got == pytest.approx(np.array(reference[repr((alpha, v2_initial))]), rel=1e-7)
 
 
 def test_variance_follows_temperature_with_a_lag():
@@ -90,11 +122,11 @@ def test_eq9_coincides_with_eq5_for_large_beta():
 
 
 # ------------------------------------------------------------------ MSD
+@pytest.mark.background("sbm-theory-references")
 @pytest.mark.parametrize("t", [0.3, 4.0, 40.0])
 @pytest.mark.parametrize("alpha", [0.0, 1 / 6])
-def test_msd_is_the_double_integral_of_the_correlator(t, alpha):
-    c = lambda t1, t2: sbm_velocity_correlation(t1, t2, *SMALL, alpha=alpha)
-    expected = 6 * dblquad(c, 0.0, t, lambda x: 0.0, lambda x: x)
+def test_msd_is_the_double_integral_of_the_correlator(t, alpha, reference):
+    expected = reference[repr((t, alpha))]
     assert sbm_msd(t, *SMALL, alpha=alpha, method="numeric") == pytest.approx(expected, rel=1e-7)
     if alpha == 0.0:
         assert sbm_msd(t, *SMALL, method="analytic") == pytest.approx(expected, rel=1e-9)

@@ -1,8 +1,10 @@
-"""Exact SBM transitions (theory/sbm_transition.py) against an independent fine-step reference."""
+"""Exact SBM transitions (theory/sbm_transition.py) against an independent fine-step reference (computed in
+jobs beside the other tests: tests/background.py)."""
 
 import numpy as np
 import pytest
 
+import background
 from gg_taichi.theory.sbm_transition import Transition, compose, ou_transition, sbm_transition
 
 # (tau0, tau_v0, D0, alpha): the ultraslow law, two power laws, and the from_edmd viscoelastic law
@@ -68,7 +70,16 @@ def _richardson(t1, t2, law):
     return (16 * r2 - r1) / 15, np.abs(r2 - r1)
 
 
-def _cases():
+def _step(law, t1, h):
+    """The step named h from t1: "1e-3 tau_v", "1 tau_v" (the local tau_v(t1)), "10 tau0" or "1e3 tau0"."""
+    tau0, tau_v0, _, alpha = law
+    tv = tau_v0 * (1 + t1 / tau0) ** (1 - alpha)
+    return {"1e-3 tau_v": 1e-3 * tv, "1 tau_v": tv, "10 tau0": 10 * tau0, "1e3 tau0": 1e3 * tau0}[h]
+
+
+def _cases() -> dict:
+    """case id -> (law: a tuple, or None for the from_edmd law, t1, h, slow)."""
+    cases = {}
     for name, law in (("ultraslow", ULTRA), ("power-0.5", POWER_SUB), ("power-1.5", POWER_SUPER),
                       ("from_edmd-visco", None)):
         for t1 in (0.0, 40.0, 5000.0):
@@ -76,24 +87,62 @@ def _cases():
                 if name == "power-1.5" and h == "1e3 tau0":
                     continue  # 10^5-10^6 relaxation times in one step: a reference beyond reach
                 slow = (name, t1, h) == ("power-1.5", 5000.0, "10 tau0")  # a 10 s reference (2^20 substeps)
-                yield pytest.param(name, law, t1, h, id=f"{name}-t1={t1:g}-{h.replace(' ', '')}",
-                                   marks=[pytest.mark.slow] if slow else [])
+                cases[f"{name}-t1={t1:g}-{h.replace(' ', '')}"] = (law, t1, h, slow)
+    return cases
 
 
-@pytest.mark.parametrize("name, law, t1, h", list(_cases()))
-def test_transition_against_fine_step_reference(name, law, t1, h):
+CASES = _cases()
+
+
+def references(ids: list) -> dict:
+    """The job (a child process beside the other tests: tests/background.py): case id -> the Richardson
+    reference and its spread (lists of phi and Sigma's entries)."""
+    out = {}
+    for case in ids:
+        law, t1, h, _ = CASES[case]
+        law = law or _visco_law()
+        ref, spread = _richardson(t1, t1 + _step(law, t1, h), law)
+        out[case] = [ref.tolist(), spread.tolist()]
+    return out
+
+
+#: the references, in two jobs: the slow case's own, so that make test-fast does not wait for it
+JOBS = {f"sbm-transition-references{'-slow' if slow else ''}":
+        background.call("test_sbm_transition:references", [c for c, v in CASES.items() if v[3] == slow],
+                        job_path=background.paths_of(__file__)) for slow in (False, True)}
+
+
+def _job(case):
+    return f"sbm-transition-references{'-slow' if CASES[case][3] else ''}"
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """case id -> (reference, spread), from its job (waited for, or run here, at its first use)."""
+    done = {}
+
+    def of(case):
+        job = _job(case)
+        if job not in done:
+            done[job] = background.result(job, JOBS[job], tmp_path_factory.mktemp(job)).value
+        return tuple(np.array(a) for a in done[job][case])
+    return of
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, id=c, marks=[pytest.mark.background(_job(c))]
+                                               + ([pytest.mark.slow] if v[3] else [])) for c, v in CASES.items()])
+def test_transition_against_fine_step_reference(case, reference):
     """phi and Sigma to 1e-10 relative for steps from 1e-3 tau_v(t1) to 1e3 tau0."""
+    law, t1, h, _ = CASES[case]
     law = law or _visco_law()
-    tau0, tau_v0, D0, alpha = law
-    tv = tau_v0 * (1 + t1 / tau0) ** (1 - alpha)
-    step = {"1e-3 tau_v": 1e-3 * tv, "1 tau_v": tv, "10 tau0": 10 * tau0, "1e3 tau0": 1e3 * tau0}[h]
-    ref, spread = _richardson(t1, t1 + step, law)
+    step = _step(law, t1, h)
+    ref, spread = reference(case)
     got = np.array(sbm_transition(t1, t1 + step, *law))
     # a reference that is not converged would make the comparison meaningless: the first
     # Richardson level already agrees between n and 2n (the second removes h^4 on top)
     assert np.all(spread <= 1e-9 * np.abs(ref)), (spread / np.abs(ref))
     np.testing.assert_allclose(got, ref, rtol=1e-10, atol=0)
-    if alpha == 0.0:  # the closed form and the quadrature agree to round-off
+    if law[3] == 0.0:  # the closed form and the quadrature agree to round-off
         num = np.array(sbm_transition(t1, t1 + step, *law, method="numeric"))
         np.testing.assert_allclose(got, num, rtol=1e-12, atol=0)
 
