@@ -7,6 +7,7 @@ import os
 import signal
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -41,13 +42,13 @@ STUCK = background.argv(sys.executable, "-c", "import subprocess, sys, time; "
 @pytest.fixture
 def runner(tmp_path):
     """The session's runner, given these jobs (the session's own jobs are put back afterwards)."""
-    saved, saved_runner = dict(background._started), background._runner
+    saved, saved_runner, saved_log = dict(background._started), background._runner, background._log
     background._started.clear()
     background._runner = None
     yield lambda jobs: background.start(jobs, tmp_path / "runner")
     background.stop()
     background._started.update(saved)
-    background._runner = saved_runner
+    background._runner, background._log = saved_runner, saved_log
 
 
 def test_a_job_from_the_runner_is_the_job_run_in_place(runner, tmp_path):
@@ -66,10 +67,11 @@ def test_a_job_from_the_runner_is_the_job_run_in_place(runner, tmp_path):
 def test_a_call_reaches_its_test_modules_helpers_through_job_path(runner, tmp_path):
     runner({"helper": HELPER, "unreachable": HELPER_UNREACHABLE})
     assert background.result("helper").value == 42
-    with pytest.raises(RuntimeError, match="ModuleNotFoundError: No module named 'test_background'"):
-        background.result("unreachable")
     here = background.paths_of(__file__)
-    assert here == (os.path.dirname(os.path.abspath(__file__)),)
+    if here[0] not in os.environ.get("PYTHONPATH", "").split(os.pathsep):  # else the child reaches it anyway
+        with pytest.raises(RuntimeError, match="ModuleNotFoundError: No module named 'test_background'"):
+            background.result("unreachable")
+    assert here == (str(Path(__file__).resolve().parent),)
     sub = os.path.join(here[0], "engine", "test_x.py")
     assert background.paths_of(sub) == (os.path.dirname(sub), here[0])  # a subfolder's module: it, then tests/
 

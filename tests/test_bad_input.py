@@ -140,6 +140,10 @@ def _foreign_netcdf(path):
         nc.title = "not from gg-taichi"
 
 
+#: each case's limit (a case takes ~1 s); the job's limit holds every case at it, within a test phase's 20 min
+CASE_TIMEOUT_S = 20
+
+
 def _run(root, case):
     """Set up the case's folder and run its command line: (exit code, stdout, stderr, state before)."""
     name, text, argv, _, no_f64 = case
@@ -155,13 +159,14 @@ def _run(root, case):
     head = ["-c", NO_F64] if no_f64 else ["-m", "gg_taichi.cli"]
     state = dict(subs=subs, before=sorted(p.name for p in tmp.iterdir()),
                  foreign=hashlib.sha256((tmp / "foreign.nc").read_bytes()).hexdigest())
+    print(f"bad input: {name}", file=sys.stderr, flush=True)  # the job's stderr names a case that hangs
     try:
         p = subprocess.run([sys.executable, *head, *(a.format(**subs) for a in argv)], cwd=cwd, text=True,
-                           capture_output=True, stdin=subprocess.DEVNULL, timeout=120)
+                           capture_output=True, stdin=subprocess.DEVNULL, timeout=CASE_TIMEOUT_S)
         return p.returncode, p.stdout, p.stderr, state
     except subprocess.TimeoutExpired as exc:  # this case fails alone; run() killed the process
         out_text, err_text = (x.decode() if isinstance(x, bytes) else (x or "") for x in (exc.stdout, exc.stderr))
-        return None, out_text, err_text + "\n(killed: still running after 120 s)", state
+        return None, out_text, err_text + f"\n(killed: still running after {CASE_TIMEOUT_S} s)", state
 
 
 def run_cases(folder: str) -> dict:
@@ -170,7 +175,8 @@ def run_cases(folder: str) -> dict:
     return {case[0]: _run(Path(folder), case) for case in CASES}
 
 
-JOBS = {"bad-input": background.call("test_bad_input:run_cases", "{dir}", job_path=background.paths_of(__file__))}
+JOBS = {"bad-input": background.call("test_bad_input:run_cases", "{dir}", job_path=background.paths_of(__file__),
+                                     job_timeout=CASE_TIMEOUT_S * len(CASES) + 60)}
 
 
 @pytest.fixture(scope="module")

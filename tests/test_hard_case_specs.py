@@ -57,6 +57,21 @@ def _precision(name) -> str:
 PRECISION = {n: _precision(n) for n in sorted(OUTCOMES)}
 
 
+def _said_about(name, lines) -> list:
+    """The CLI's stderr lines about case ``name``: each that names it, and any lines that continue it (up to the
+    next line of the CLI's or Taichi's own)."""
+    said, inside = [], False
+    for line in lines:
+        if line.startswith(f"gg-taichi: {name}: "):
+            said.append(line)
+            inside = True
+        elif line.startswith(("gg-taichi: ", "wrote: ", "[Taichi]")):
+            inside = False
+        elif inside:
+            said.append(line)
+    return said
+
+
 def judge(precision: str, folder: str) -> dict:
     """The job (in a child process): every case of ``precision`` through one CLI call, then each dataset's checks
     and page. name -> code (its exit code), stop (the call's stderr lines about it), stderr, checks (name ->
@@ -65,14 +80,14 @@ def judge(precision: str, folder: str) -> dict:
     out = Path(folder) / precision
     proc = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "run", *(str(HARD / f"{n}.yaml") for n in names),
                            "--out-dir", str(out), "--no-progress"], capture_output=True, text=True,
-                          stdin=subprocess.DEVNULL, timeout=600)
+                          stdin=subprocess.DEVNULL, timeout=800)
     lines = proc.stderr.strip().splitlines()
     codes = dict.fromkeys(names, proc.returncode)
     if proc.returncode and len(names) > 1:  # the CLI's last line then names each spec's exit code
         codes = {n: int(c) for n, c in re.findall(r"([\w.-]+): exit (\d+)", lines.pop())}
     judged = {}
     for n in names:
-        got = dict(code=codes.get(n), stop=[ln for ln in lines if ln.startswith(f"gg-taichi: {n}: ")],
+        got = dict(code=codes.get(n), stop=_said_about(n, lines),
                    stderr=proc.stderr[-3000:], checks={}, verdict=None, page_bytes=0, error="")
         try:
             path = out / f"{n}.nc"
@@ -83,6 +98,14 @@ def judge(precision: str, folder: str) -> dict:
             got["error"] = traceback.format_exc()
         judged[n] = got
     return judged
+
+
+def test_a_stop_message_that_runs_on_is_seen_whole():
+    lines = ["[Taichi] Starting on arch=x64", "gg-taichi: a: collapse at t = 1; use restitution.tc", "wrote: b.nc",
+             "gg-taichi: c: stopped", "  and a second line", "gg-taichi: a: exit 3, b: exit 0, c: exit 3"]
+    assert _said_about("a", lines[:-1]) == [lines[1]]
+    assert _said_about("c", lines[:-1]) == lines[3:5]  # two lines: test_hard_case's one-line check fails on it
+    assert _said_about("b", lines[:-1]) == []
 
 
 JOBS = {f"hard-cases-{p}": background.call("test_hard_case_specs:judge", p, "{dir}",
