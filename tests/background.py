@@ -93,6 +93,7 @@ class Done:
 # -- the session's side (conftest.py) ------------------------------------------------------------------
 
 _started: dict[str, tuple[Job, Path]] = {}  # name -> (job, folder) of the jobs the runner was given
+_ran_here: dict[str, tuple[Job, Path]] = {}  # name -> (job, folder) of the jobs result() ran itself
 _runner: subprocess.Popen | None = None
 _log: Path | None = None  # the runner's own stderr
 
@@ -127,12 +128,16 @@ def stop() -> None:
             _runner.wait()
     _runner = None
     _started.clear()
+    _ran_here.clear()
 
 
 def result(name: str, job: Job | None = None, folder: Path | None = None) -> Done:
-    """Job ``name``, done: waited for if the runner has it, else run here (``job`` in ``folder``). The runner
-    bounds each job by its timeout, so the wait ends."""
-    if name in _started:
+    """Job ``name``, done: waited for if the runner has it, else run here (``job`` in ``folder``) the first time
+    and read again after (the tests that share a job run it once). The runner bounds each job by its timeout, so
+    the wait ends."""
+    if name in _ran_here:
+        job, folder = _ran_here[name]
+    elif name in _started:
         job, folder = _started[name]
         done = folder / "returncode"
         while not done.exists():
@@ -146,7 +151,14 @@ def result(name: str, job: Job | None = None, folder: Path | None = None) -> Don
         if job is None or folder is None:
             raise KeyError(f"background job {name!r} was not started and no job was given to run here")
         _run_one(job.prepare(folder), dict(job.env), job.timeout, folder)
+        _ran_here[name] = (job, folder)
     return _read(name, job, folder)
+
+
+def value(name: str, jobs: dict, tmp_path_factory) -> object:
+    """The value of ``call`` job ``name`` of a test module's ``jobs``: from the runner, or run here once (in the
+    session's temporary folder)."""
+    return result(name, jobs[name], tmp_path_factory.getbasetemp() / "jobs-run-here" / name).value
 
 
 def _read(name: str, job: Job, folder: Path) -> Done:

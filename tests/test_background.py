@@ -42,12 +42,15 @@ STUCK = background.argv(sys.executable, "-c", "import subprocess, sys, time; "
 @pytest.fixture
 def runner(tmp_path):
     """The session's runner, given these jobs (the session's own jobs are put back afterwards)."""
-    saved, saved_runner, saved_log = dict(background._started), background._runner, background._log
+    saved, saved_here = dict(background._started), dict(background._ran_here)
+    saved_runner, saved_log = background._runner, background._log
     background._started.clear()
+    background._ran_here.clear()
     background._runner = None
     yield lambda jobs: background.start(jobs, tmp_path / "runner")
     background.stop()
     background._started.update(saved)
+    background._ran_here.update(saved_here)
     background._runner, background._log = saved_runner, saved_log
 
 
@@ -62,6 +65,13 @@ def test_a_job_from_the_runner_is_the_job_run_in_place(runner, tmp_path):
         assert (done.returncode, done.stdout, done.stderr) == (3, f"env {os.getcwd()}\n", "err\n")
         assert (done.folder / "made.txt").read_text() == "made" and (done.folder / "given.txt").read_text() == "given"
     assert background.result("square", SQUARE, tmp_path / "sq").value == 9.0
+
+
+def test_a_job_run_in_place_runs_once_for_the_tests_that_share_it(runner, tmp_path, tmp_path_factory):
+    first = background.result("echo", ECHO, tmp_path / "first")
+    again = background.result("echo", ECHO, tmp_path / "again")
+    assert again.folder == first.folder == tmp_path / "first" and not (tmp_path / "again").exists()
+    assert background.value("square", {"square": SQUARE}, tmp_path_factory) == 9.0
 
 
 def test_a_call_reaches_its_test_modules_helpers_through_job_path(runner, tmp_path):

@@ -182,7 +182,7 @@ JOBS = {"bad-input": background.call("test_bad_input:run_cases", "{dir}", job_pa
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     """Every case's result, from the job."""
-    return background.result("bad-input", JOBS["bad-input"], tmp_path_factory.mktemp("bad-input")).value
+    return background.value("bad-input", JOBS, tmp_path_factory)
 
 
 @pytest.mark.background("bad-input")

@@ -113,23 +113,10 @@ JOBS = {f"hard-cases-{p}": background.call("test_hard_case_specs:judge", p, "{di
         for p in sorted(set(PRECISION.values()))}
 
 
-@pytest.fixture(scope="module")
-def judged(tmp_path_factory):
-    """precision -> the judge job's result, waited for (or run here) at its first use."""
-    done = {}
-
-    def of(precision):
-        if precision not in done:
-            name = f"hard-cases-{precision}"
-            done[precision] = background.result(name, JOBS[name], tmp_path_factory.mktemp(name)).value
-        return done[precision]
-    return of
-
-
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.background(f"hard-cases-{PRECISION[n]}"))
                                   for n in sorted(OUTCOMES)])
-def test_hard_case(name, judged):
-    got = judged(PRECISION[name])[name]
+def test_hard_case(name, tmp_path_factory):
+    got = background.value(f"hard-cases-{PRECISION[name]}", JOBS, tmp_path_factory)[name]
     want_code, must_pass = OUTCOMES[name]
     assert got["code"] == want_code, got["stderr"]
     if got["code"] == 3:  # one line that names the remedy; every sample so far kept

@@ -88,8 +88,7 @@ JOBS = {"reference-windows": background.call("test_reference_windows:windows_alo
 
 @pytest.fixture(scope="module")
 def along(tmp_path_factory):
-    return background.result("reference-windows", JOBS["reference-windows"],
-                             tmp_path_factory.mktemp("reference-windows")).value
+    return background.value("reference-windows", JOBS, tmp_path_factory)
 
 
 @pytest.mark.background("reference-windows")

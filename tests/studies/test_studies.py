@@ -28,15 +28,15 @@ def _job(name, *args):
     return background.call(f"test_studies:{name}", *args, job_path=background.paths_of(__file__))
 
 
-def _dataset(tmp_path, name):
+def _dataset(tmp_path_factory, name):
     """The dataset of job ``name`` of JOBS, opened."""
-    return xr.open_dataset(background.result(name, JOBS[name], tmp_path / name).value)
+    return xr.open_dataset(background.value(name, JOBS, tmp_path_factory))
 
 
 @pytest.mark.slow
 @pytest.mark.background("study-sbm")
-def test_study_dataset_and_checks(tmp_path):
-    ds = _dataset(tmp_path, "study-sbm")
+def test_study_dataset_and_checks(tmp_path_factory):
+    ds = _dataset(tmp_path_factory, "study-sbm")
     out = ds.encoding["source"]
     # exact, midpoint, euler over the 4 caps, and the exact integrator without a cap (dt = inf)
     assert dict(ds.sizes) == {"integrator": 3, "dt": 5} and list(ds.integrator.values) == ["exact", "midpoint", "euler"]
@@ -121,12 +121,12 @@ def assert_schema(ds, study, default):
 
 @pytest.mark.slow
 @pytest.mark.background("study-ensemble")
-def test_ensemble_error_floor_scales_as_inverse_sqrt_of_ensemble(tmp_path):
+def test_ensemble_error_floor_scales_as_inverse_sqrt_of_ensemble(tmp_path_factory):
     """Jackknife SEs of tau0 and of the TAMSD exponent fall as (N R)^-1/2; errors within floors.
 
     Tolerance from the spread of a jackknife SE over R replicas: sd(ln SE) ~ 1/sqrt(2(R-1)).
     """
-    ds = _dataset(tmp_path, "study-ensemble")
+    ds = _dataset(tmp_path_factory, "study-ensemble")
     assert_schema(ds, "edmd-ensemble-error", "N=1000 x 4 replicas")
     assert list(ds.point.values) == ["N=125 x 4 replicas", "N=125 x 16 replicas", "N=500 x 16 replicas"]
     x = np.log(ds.ensemble_size.values.astype(float))
@@ -163,9 +163,9 @@ def test_ensemble_study_refuses_a_window_without_lags(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.background("study-precision")
-def test_precision_f32_drifts_more_than_f64_at_eps_1(tmp_path):
+def test_precision_f32_drifts_more_than_f64_at_eps_1(tmp_path_factory):
     """Elastic gas: f64 keeps T to round-off, f32 drifts by orders of magnitude more; no overlaps."""
-    ds = _dataset(tmp_path, "study-precision")
+    ds = _dataset(tmp_path_factory, "study-precision")
     assert_schema(ds, "edmd-precision", "f64 eps=1")
     e = dict(zip(ds.precision.values, ds.err_energy.values))
     p = dict(zip(ds.precision.values, ds.err_momentum.values))
@@ -178,8 +178,8 @@ def test_precision_f32_drifts_more_than_f64_at_eps_1(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.background("study-tamsd-grid")
-def test_tamsd_grid_coarser_costs_less_and_errs_more(tmp_path):
-    ds = _dataset(tmp_path, "study-tamsd-grid")
+def test_tamsd_grid_coarser_costs_less_and_errs_more(tmp_path_factory):
+    ds = _dataset(tmp_path_factory, "study-tamsd-grid")
     assert_schema(ds, "tamsd-grid", "dt=1 (x1)")
     wall, mem = ds.wall_s.values, ds.peak_memory.values
     assert wall[-1] < wall[0] / 4 and mem[-1] < mem[0] / 4 and np.all(np.diff(mem) < 0)

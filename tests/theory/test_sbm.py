@@ -62,8 +62,7 @@ JOBS = {"sbm-theory-references": background.call("test_sbm:references", job_path
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    return background.result("sbm-theory-references", JOBS["sbm-theory-references"],
-                             tmp_path_factory.mktemp("sbm-theory-references")).value
+    return background.value("sbm-theory-references", JOBS, tmp_path_factory)
 
 
 # ------------------------------------------------------------------ <v^2> and correlator

@@ -116,27 +116,14 @@ def _job(case):
     return f"sbm-transition-references{'-slow' if CASES[case][3] else ''}"
 
 
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    """case id -> (reference, spread), from its job (waited for, or run here, at its first use)."""
-    done = {}
-
-    def of(case):
-        job = _job(case)
-        if job not in done:
-            done[job] = background.result(job, JOBS[job], tmp_path_factory.mktemp(job)).value
-        return tuple(np.array(a) for a in done[job][case])
-    return of
-
-
 @pytest.mark.parametrize("case", [pytest.param(c, id=c, marks=[pytest.mark.background(_job(c))]
                                                + ([pytest.mark.slow] if v[3] else [])) for c, v in CASES.items()])
-def test_transition_against_fine_step_reference(case, reference):
+def test_transition_against_fine_step_reference(case, tmp_path_factory):
     """phi and Sigma to 1e-10 relative for steps from 1e-3 tau_v(t1) to 1e3 tau0."""
     law, t1, h, _ = CASES[case]
     law = law or _visco_law()
     step = _step(law, t1, h)
-    ref, spread = reference(case)
+    ref, spread = (np.array(a) for a in background.value(_job(case), JOBS, tmp_path_factory)[case])
     got = np.array(sbm_transition(t1, t1 + step, *law))
     # a reference that is not converged would make the comparison meaningless: the first
     # Richardson level already agrees between n and 2n (the second removes h^4 on top)
