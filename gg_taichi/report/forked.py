@@ -7,6 +7,8 @@ Why: on 2 cores a report's CPU is about a third imports (NumPy, the specs, matpl
 half drawing. A child forked before matplotlib is imported runs the checks while this process imports
 matplotlib, which the figure workers then inherit."""
 
+import contextlib
+import gc
 import multiprocessing
 import os
 import signal
@@ -39,6 +41,23 @@ def load_in_memory(ds) -> None:
     for var in ds.variables.values():
         if var.nbytes <= DATA_IN_MEMORY_MAX_BYTES:
             var.load()
+
+
+@contextlib.contextmanager
+def frozen_heap():
+    """Fork inside this block: every object that exists when it opens is left out of the garbage collector's passes
+    in the children (``gc.freeze``), and back in this process's when it closes (``gc.unfreeze``).
+
+    Why: a child's first full collection walks every object it inherited (matplotlib, NumPy, the specs: ~90 000)
+    and writes each one's collector header, so the pages holding them are copied from the parent. In a report's
+    figure workers that was ~0.1 s of CPU a full pass, plus the copied pages; frozen, a pass sees only what the child
+    made. Nothing is collected differently where it matters: the children end with the report, and this process
+    gets its objects back at once (a test session or a notebook that reports keeps collecting them)."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def end_with_parent(parent: int) -> None:
@@ -80,7 +99,8 @@ class Forked:
             ctx = multiprocessing.get_context("fork")
             recv, send = ctx.Pipe(duplex=False)
             self._proc = ctx.Process(target=_child, args=(fn, send, os.getpid()), daemon=True)
-            self._proc.start()
+            with frozen_heap():
+                self._proc.start()
             send.close()
             self._conn = recv
 

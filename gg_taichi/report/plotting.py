@@ -17,7 +17,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 import numpy as np
 
 from ..analysis.resampling import mean_sem
-from .forked import end_with_parent, load_in_memory, processes
+from .forked import end_with_parent, frozen_heap, load_in_memory, processes
 
 DPI = 100
 
@@ -443,7 +443,8 @@ def start(plan, ds=None) -> Drawing:
     try:
         pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"), initializer=end_with_parent,
                                    initargs=(os.getpid(),))
-        drawing = Drawing(plan, pool, n)  # the first call sent forks every worker
+        with frozen_heap():
+            drawing = Drawing(plan, pool, n)  # the first call sent forks every worker (a fork context's pool)
     except BaseException:  # an interrupt while the workers fork: none may outlive this call
         if pool is not None:
             _end_pool(pool)

@@ -66,6 +66,41 @@ def test_forked_calls_answer_like_in_process_ones():
                                     "cancelled": True}
 
 
+#: what the collector sees in each kind of child, and in the parent after the forks (a fresh interpreter, as above)
+FROZEN_CASES = """
+import gc, json
+from gg_taichi.report import plotting
+from gg_taichi.report.forked import Forked
+
+before = gc.get_freeze_count()
+
+def frozen_here():
+    return (gc.get_freeze_count(),)  # a tuple: a drawing's result splices lists
+
+out = {"before": before}
+out["checks_child"] = Forked(frozen_here, True).result()
+drawing = plotting.start([frozen_here, frozen_here, frozen_here])  # 3 calls: forked workers
+out["workers"] = drawing.result()
+out["after"] = gc.get_freeze_count()
+print(json.dumps(out))
+"""
+
+
+def test_children_leave_what_they_inherited_out_of_their_collections_and_the_parent_gets_it_back():
+    """forked.frozen_heap at both fork points: the checks' child and every figure worker start with the parent's
+    objects frozen (gc.freeze: a full pass would otherwise walk and copy every inherited page), and the parent's
+    own collector sees its objects again once the children are forked."""
+    p = subprocess.run([sys.executable, "-c", FROZEN_CASES], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, GG_TAICHI_REPORT_WORKERS="2"))
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert out["before"] == 0 and out["after"] == 0
+    children = [out["checks_child"], *out["workers"]]
+    assert len(children) == 4
+    for (count,) in children:
+        assert count > 10_000  # the interpreter, NumPy and the report's modules at least
+
+
 def test_no_fork_in_a_taichi_process_or_when_one_worker_is_asked(monkeypatch):
     assert "taichi" in sys.modules  # the test session's backend (conftest)
     assert not forked.may_fork()
