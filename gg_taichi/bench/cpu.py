@@ -15,6 +15,8 @@ on 1 thread, the baseline a user would write.  Start-up (issue 19): the wall tim
 ``gg-taichi run`` of a tiny spec (:data:`STARTUP_SPEC`) in a subprocess, cold (an empty offline
 cache, a fresh one per run) and warm (the cache the first cold run filled): what every run pays
 before its physics (imports, ``ti.init``, Taichi's AST transform and LLVM compile or cache load).
+Report (issue 16): a whole ``gg-taichi report`` of the default experiment's dataset (:mod:`.report`). The card's
+speed, a fixed pure-Python loop, is timed at the start and at the end (:func:`card_speed`).
 """
 
 import argparse
@@ -31,6 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from ..files import OutputError, atomic_write, check_outputs
+from .machine import CARD_SPEED_LOOP, card_speed, cpu_model
+from .report import REPORT_CASE, REPORT_SPEC, measure_report
+from .report import table_line as report_line
 
 PHI_PAPER_L_PER_N13 = 40.0 / 1000 ** (1 / 3)  # L = 40 for N = 1000: phi = 0.0654
 
@@ -73,20 +78,6 @@ replicas: 1
 seed: 1
 backend: {arch: cpu}
 """
-
-
-def cpu_model() -> str:
-    """The CPU's model name (``/proc/cpuinfo``, as ``lscpu`` prints it), else the platform's
-    processor string, else "unknown": timings are only comparable on the same model."""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                key, _, value = line.partition(":")
-                if key.strip() == "model name" and value.strip():
-                    return value.strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def _startup_run(spec_path: Path, out_path: Path, cache_dir: str) -> dict:
@@ -361,11 +352,16 @@ def _child(name: str, repeats: int, cell_factor: float, cache_dir: str) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = True) -> dict:
+def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = True,
+        report_spec: Path = REPORT_SPEC, card_rounds: int = 3) -> dict:
     """Every case in its own process, then the SBM cases (unless ``sbm`` is false), the sampling
-    case, and the start-up case when ``cases`` names it; JSON to out_path."""
+    case, and the start-up and report cases when ``cases`` names them (the report's of ``report_spec``'s
+    dataset); the card's speed before and after (:func:`card_speed`, medians of ``card_rounds``); JSON to
+    out_path."""
     startup = STARTUP_CASE in cases
-    cases = [c for c in cases if c != STARTUP_CASE]
+    report = REPORT_CASE in cases
+    cases = [c for c in cases if c not in (STARTUP_CASE, REPORT_CASE)]
+    card_start = card_speed(card_rounds)
     results = []
     with tempfile.TemporaryDirectory(prefix="gg-taichi-cache-") as cache:
         # compile time: cold (empty offline cache) then warm, same kernels
@@ -382,6 +378,8 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
             sbm = []
         sampling = _child(SAMPLING_CASE[0], repeats, cell_factor, cache)
     startup = measure_startup(repeats) if startup else None
+    report = measure_report(repeats, report_spec) if report else None
+    card = dict(start_s=card_start, end_s=card_speed(card_rounds), rounds=card_rounds, loop=CARD_SPEED_LOOP)
     for r in results:  # the report reads every figure from the results list
         r["compile_cold_s"] = cold["compile_s"]
         r["compile_warm_s"] = warm["compile_s"]
@@ -389,7 +387,7 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
                python=platform.python_version(), date=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                compile_cold_s=cold["compile_s"], compile_warm_s=warm["compile_s"],
                repeats=repeats, results=results, sbm=sbm, sbm_side_by_side=side, sampling=sampling,
-               startup=startup)
+               startup=startup, report=report, card_speed=card)
     atomic_write(out_path, json.dumps(doc, indent=2))
     return doc
 
@@ -440,6 +438,16 @@ def table(doc: dict) -> str:
                      f"({up['cold_s_min']:.2f}-{up['cold_s_max']:.2f}), warm {up['warm_s']:.2f} s "
                      f"({up['warm_s_min']:.2f}-{up['warm_s_max']:.2f})"
                      + (f"; load average {up['load_average']:.2f}" if up.get("load_average") is not None else ""))
+    rep = doc.get("report")
+    if rep:
+        lines.append("")
+        lines.append(report_line(rep))
+    card = doc.get("card_speed")
+    if card:
+        lines.append("")
+        lines.append(f"card speed: a fixed pure-Python loop took {card['start_s']:.3f} s at the start and "
+                     f"{card['end_s']:.3f} s at the end (medians of {card.get('rounds', 3)}): compare two benches "
+                     "only where these agree")
     by = {r["case"]: r for r in doc["results"]}
     sizes = [by[c] for c in ("elastic-1e3", "elastic-1e4", "elastic-1e5", "elastic-1e6") if c in by]
     if len(sizes) > 1:
@@ -458,8 +466,10 @@ def table(doc: dict) -> str:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="gg-taichi bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--cases", nargs="*", default=[*CASES, STARTUP_CASE], choices=[*CASES, STARTUP_CASE],
-                   help="cases to run (default: all)")
+    p.add_argument("--cases", nargs="*", default=[*CASES, STARTUP_CASE, REPORT_CASE],
+                   choices=[*CASES, STARTUP_CASE, REPORT_CASE], help="cases to run (default: all)")
+    p.add_argument("--report-spec", default=str(REPORT_SPEC),
+                   help=f"the spec whose dataset the {REPORT_CASE} case reports on (default: the default experiment's)")
     p.add_argument("--repeats", type=int, default=5, help="repetitions per case (median reported)")
     p.add_argument("--cell-factor", type=float, default=None, help="cell edge in diameters (>= 1)")
     p.add_argument("-o", "--out", default="bench-results/bench.json", help="JSON results file")
@@ -479,7 +489,12 @@ def main(argv=None) -> int:
     except OutputError as exc:
         print(f"gg-taichi bench: {exc}", file=sys.stderr)
         return 2
-    doc = run(a.cases, a.repeats, cell_factor, Path(a.out))
+    if REPORT_CASE in a.cases and not Path(a.report_spec).is_file():
+        print(f"gg-taichi bench: --report-spec {a.report_spec}: no such file; name the default experiment's spec "
+              f"(experiments/fig2-constant-eps.yaml of the repository) or leave the {REPORT_CASE} case out (--cases)",
+              file=sys.stderr)
+        return 2
+    doc = run(a.cases, a.repeats, cell_factor, Path(a.out), report_spec=Path(a.report_spec))
     print(table(doc))
     print(f"\nwritten: {a.out}")
     return 0

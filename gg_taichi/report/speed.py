@@ -14,6 +14,8 @@ against N, the SBM particle-steps per second, and the start-up: the wall time of
 tiny ``gg-taichi run``, cold and warm (a row each in the table).
 """
 
+from pathlib import Path
+
 import numpy as np
 
 from .common import Check, not_applicable, scene, verdict
@@ -212,6 +214,18 @@ def bench_table(doc) -> tuple[list[str], list[list[str]]]:
                          f"{up.get('collisions', '')} collisions in the run", "",
                          f"{up.get(f'{name}_s', float('nan')):.3g} ({up.get(f'{name}_s_min', float('nan')):.3g}"
                          f"-{up.get(f'{name}_s_max', float('nan')):.3g}) wall"])
+    rep = doc.get("report")
+    if rep:  # whole `gg-taichi report` processes of the default experiment's dataset: wall seconds, last column
+        rows.append([f"report of {Path(str(rep.get('spec', ''))).stem}'s dataset",
+                     f"{rep.get('dataset_bytes', 0) / 1e3:.0f} kB", "", "", "",
+                     f"{rep.get('checks', '')} checks, {rep.get('figures', '')} figures, verdict {rep.get('verdict', '')}",
+                     "", f"{rep.get('wall_s', float('nan')):.3g} ({rep.get('wall_s_min', float('nan')):.3g}"
+                         f"-{rep.get('wall_s_max', float('nan')):.3g}) wall"])
+    card = doc.get("card_speed")
+    if card:  # the card's speed, a fixed pure-Python loop: two benches compare only where it agrees
+        rows.append(["card speed (pure-Python loop)", "", "", "", "1", "", "",
+                     f"{card.get('start_s', float('nan')):.3g} at the start, {card.get('end_s', float('nan')):.3g} "
+                     "at the end"])
     for r in doc.get("sbm", []):
         rows.append([str(r.get("case")), f"{r.get('walkers', '')} walkers", "", "", f"{r.get('threads', '')}",
                      f"{r.get('particle_steps_per_s', float('nan')):.3g} particle-steps/s", "",

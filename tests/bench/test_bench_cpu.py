@@ -3,6 +3,7 @@ counts that kinetic theory fixes (so a benchmark of a wrong engine cannot pass).
 
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -15,8 +16,19 @@ pytestmark = pytest.mark.slow  # engine runs, subprocesses or a browser: make te
 
 #: the bench's children (cold compiles in a fresh offline cache, by design), run beside the other tests
 JOBS = {"bench-elastic-1e3": background.call("gg_taichi.bench.cpu:run", ["elastic-1e3"], 1, 1.0, "{dir}/bench.json",
-                                             sbm=False),
-        "bench-startup": background.call("gg_taichi.bench.cpu:measure_startup", 1)}
+                                             sbm=False, card_rounds=1),
+        "bench-startup": background.call("gg_taichi.bench.cpu:measure_startup", 1),
+        "bench-report": background.call("test_bench_cpu:report_case", "{dir}", job_path=background.paths_of(__file__))}
+
+
+def report_case(folder: str) -> dict:
+    """The report case on the start-up's tiny spec (the default experiment's run takes a minute): two timed
+    reports after the untimed one."""
+    from gg_taichi.bench.report import measure_report
+
+    spec = Path(folder) / "tiny.yaml"
+    spec.write_text(bench.STARTUP_SPEC)
+    return measure_report(2, spec)
 
 
 @pytest.mark.background("bench-elastic-1e3")
@@ -44,6 +56,8 @@ def test_bench_json_table_and_counts_agree_with_kinetic_theory(tmp_path):
 
     smp = doc["sampling"]  # host cost per sample, beyond the event loop
     assert smp["us_per_sample"] > 0 and 0 < smp["event_loop_share"] <= 1
+    card = doc["card_speed"]  # the card's speed around the cases; no report case was asked for
+    assert card["start_s"] > 0 and card["end_s"] > 0 and card["rounds"] == 1 and doc["report"] is None
 
     text = bench.table(doc)
     assert "elastic-1e3" in text and "kernel compile: cold" in text and "us per sample" in text
@@ -83,6 +97,59 @@ def test_startup_case_cold_warm_and_the_runs_physics(tmp_path):
 
     rows = [r for r in bench_table(doc)[1] if r[0].startswith("startup")]
     assert [r[0] for r in rows] == ["startup, cold offline cache", "startup, warm offline cache"]
+
+
+@pytest.mark.background("bench-report")
+def test_report_case_times_whole_reports_of_one_dataset_that_agree(tmp_path):
+    """The report case: whole `gg-taichi report` processes of a dataset this code wrote, each the same page and
+    JSON (the case fails otherwise), with the checks a paper-scene run gets; its table line and the report's row."""
+    rep = background.result("bench-report", JOBS["bench-report"], tmp_path / "job").value
+    assert rep["case"] == "report" and rep["repeats"] == 2 and len(rep["runs"]) == 2
+    assert rep["wall_s_min"] <= rep["wall_s"] <= rep["wall_s_max"] and rep["cpu_s"] > 0
+    assert rep["dataset_bytes"] > 0 and rep["dataset_run_s"] > 0 and rep["cpu_model"] == bench.cpu_model()
+    assert rep["verdict"] in ("pass", "inconclusive") and rep["checks"] >= 5 and rep["figures"] >= 2
+    line = bench.table(dict(host="h", cpus=2, cpu_model="c", repeats=2, compile_cold_s=1.0, compile_warm_s=0.5,
+                            results=[], report=rep, card_speed=dict(start_s=0.5, end_s=0.6, rounds=3)))
+    assert "report: gg-taichi report of tiny's dataset" in line and f"{rep['checks']} checks" in line
+    assert "card speed: a fixed pure-Python loop took 0.500 s at the start and 0.600 s at the end (medians of 3)" in line
+    from gg_taichi.report.speed import bench_table
+
+    rows = bench_table(dict(results=[], report=rep, card_speed=dict(start_s=0.5, end_s=0.6)))[1]
+    assert [r[0] for r in rows] == ["report of tiny's dataset", "card speed (pure-Python loop)"]
+
+
+def test_report_case_refuses_reports_that_differ(tmp_path, monkeypatch):
+    """Reports of one dataset that differ (here the third of three, faked) fail the case instead of being timed;
+    the same three are timed."""
+    from gg_taichi.bench import report as rb
+
+    reports = []
+
+    def fake_cli(args, what, differ_at):
+        if args[0] == "run":  # run SPEC -o DATASET --no-progress
+            Path(args[3]).write_bytes(b"a dataset")
+        else:  # report DATASET -o PAGE --json JSON
+            reports.append(args)
+            Path(args[3]).write_text("<html>the same page</html>")
+            Path(args[5]).write_text(json.dumps({"report": str(args[3]), "verdict": "pass", "checks": [],
+                                                 "differs": len(reports) == differ_at}))
+        return 1.0, 1.0
+
+    monkeypatch.setattr(rb, "_cli", lambda args, what: fake_cli(args, what, differ_at=3))
+    with pytest.raises(RuntimeError, match="3 reports of one dataset gave 2 different pages or JSON documents"):
+        rb.measure_report(2, tmp_path / "s.yaml")
+    reports.clear()
+    monkeypatch.setattr(rb, "_cli", lambda args, what: fake_cli(args, what, differ_at=0))
+    rep = rb.measure_report(2, tmp_path / "s.yaml")
+    assert rep["wall_s"] == 1.0 and rep["verdict"] == "pass" and len(reports) == 3
+
+
+def test_bench_refuses_a_missing_report_spec_in_one_line(tmp_path, capsys):
+    assert bench.main(["--cases", "report", "--report-spec", str(tmp_path / "none.yaml"),
+                       "-o", str(tmp_path / "b.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--report-spec" in err and "none.yaml" in err
+    assert not (tmp_path / "b.json").exists()
 
 
 def test_bench_rejects_zero_repeats(capsys):
