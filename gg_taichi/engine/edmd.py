@@ -40,7 +40,7 @@ from . import cells, collision, placement, prediction, rng, sampling, scheduling
 from .cells import CellGrid
 from .collision import CollisionRules, EventLog
 from .placement import PlacementError, fcc_positions
-from .restitution import ConstantRestitution, Regularization, law_parameters
+from .restitution import N_PARAMS, ConstantRestitution, Regularization, law_parameters
 from .sampling import MOMENTUM_TOLERANCE
 from .state import FieldTrees, State
 
@@ -244,8 +244,8 @@ class EDMD:
         self.drift_state = T.field(ti.i32, self.R)  # _advance_samples: 1 drifted (host removes it), 2 removed
         T.finalize()
         self._np_fp = np.float64 if self.fp == ti.f64 else np.float32  # host arrays the kernels see
-        self.st.law_p.from_numpy(law_parameters(self.law, self.reg).astype(self._np_fp))
-        # the mean velocity each replica should keep (host copy of st.v_drift: only the host sets it)
+        # the law's parameters reach st.law_p, and the mean velocity each replica should keep st.v_drift, with
+        # the rebuild of initialize() or set_state() (_rebuild): only the host sets them
         self._v_drift = np.zeros((self.R, 3))
         self._N = N
         # Taichi's CPU backend hands each thread blocks of >= 512 iterations of a
@@ -421,28 +421,60 @@ class EDMD:
             lvirial[r, k] = self.st.virial[r]
 
     def _rebuild(self):
-        """Counters cleared; cells, predictions and heaps from pos/vel, all particles at t_now.
+        """The host's values in (the law's parameters, each replica's mean velocity to keep), counters cleared;
+        cells, predictions and heaps from pos/vel, all particles at t_now.
 
-        Three kernels (lists; predictions by particle ranges; heaps), so that no invocation
-        runs more loop iterations than the backend allows (``BackendInfo.loop_limit``:
-        lavapipe ends every loop of an invocation after 65535 in all); the CPU does each
-        in one launch, the same operations in the same order as one kernel.
+        One kernel of three steps (:meth:`_rebuild_range`), in one launch on the CPU (each launch of a kernel
+        compiled apart costs Taichi's AST transform and the machine code of a module of its own at every start:
+        ~0.03 s each, issue 19). Where the backend caps the loop iterations of an invocation
+        (``BackendInfo.loop_limit``: lavapipe ends every loop of an invocation after 65535 in all) the steps run
+        in launches of their own, the predictions and heaps in ranges: the same operations in the same order.
         """
-        self._rebuild_lists(self._N, self.st.M ** 3)
+        n, n_cells = self._N, self.st.M ** 3
+        host = (np.ascontiguousarray(law_parameters(self.law, self.reg), dtype=self._np_fp),
+                np.ascontiguousarray(self._v_drift, dtype=self._np_fp))
         all_replicas = np.ones(self.R, np.int32)
-        for lo in range(0, self._N, self._predict_chunk):
-            self._predict_range(lo, min(lo + self._predict_chunk, self._N), all_replicas)
-        for hi in range(self._N // 2, 0, -self._heap_chunk):
-            self._heap_build_range(max(hi - self._heap_chunk, 0), hi, self._N)
+        if self._predict_chunk >= n and self._heap_chunk >= n:
+            self._rebuild_range(1, n, n_cells, *host, 0, n, all_replicas, 1, 0, n // 2)
+            return
+        self._rebuild_range(1, n, n_cells, *host, 0, 0, all_replicas, 0, 0, 0)
+        for lo in range(0, n, self._predict_chunk):
+            self._rebuild_range(0, n, n_cells, *host, lo, min(lo + self._predict_chunk, n), all_replicas, 0, 0, 0)
+        for hi in range(n // 2, 0, -self._heap_chunk):
+            self._rebuild_range(0, n, n_cells, *host, 0, 0, all_replicas, 1, max(hi - self._heap_chunk, 0), hi)
+
+    def _predict_again(self, which: np.ndarray) -> None:
+        """Full predictions of every particle of the replicas with which[r] = 1 (after a drift removal)."""
+        n, n_cells = self._N, self.st.M ** 3
+        host = (np.zeros(N_PARAMS, self._np_fp), np.zeros((self.R, 3), self._np_fp))  # not read: no lists step
+        for lo in range(0, n, self._predict_chunk):
+            self._rebuild_range(0, n, n_cells, *host, lo, min(lo + self._predict_chunk, n), which, 0, 0, 0)
 
     @ti.kernel
-    def _rebuild_lists(self, n: ti.i32, n_cells: ti.i32):
-        """Counters cleared; cell lists from the positions, identity heaps, no predictions.  n = N and
-        n_cells = M^3 are arguments, not constants: a compile-time trip count lets LLVM unroll the list
-        insertion, which doubled this small kernel's compile and first launch (issue 19)."""
+    def _rebuild_range(self, lists: ti.i32, n: ti.i32, n_cells: ti.i32, law_p: ti.types.ndarray(ndim=1),
+                       v_drift: ti.types.ndarray(ndim=2), plo: ti.i32, phi: ti.i32, which: ti.types.ndarray(),
+                       heap: ti.i32, hlo: ti.i32, hhi: ti.i32):
+        """The steps of a rebuild that a launch asks for, each its own top-level loop, in this order (as launches
+        of their own would run them):
+
+        * lists != 0: the host's values in (``law_p`` (N_PARAMS,), the law's parameters; ``v_drift`` (R, 3), each
+          replica's mean velocity to keep: they ride on this launch, since a ``from_numpy`` is a kernel of
+          Taichi's own to compile and load at every start), counters cleared, cell lists from the positions,
+          identity heaps, no predictions;
+        * full predictions of particles plo..phi-1 of the replicas with which[r] = 1 (none where plo = phi);
+        * heap != 0: Floyd's heapify of n = N nodes, the sift-downs of nodes hhi-1 down to hlo (hhi = N // 2
+          first: the nodes are first placed in identity order, keyed by ev_t).
+
+        n = N and n_cells = M^3 are arguments, not constants: a compile-time trip count lets LLVM unroll the list
+        insertion, which doubled the lists' compile and first launch (issue 19)."""
         M = ti.static(self.st.M)
+        for k in range(law_p.shape[0] * lists):
+            self.st.law_p[k] = ti.cast(law_p[k], self.fp)
+        for r in range(self.R * lists):
+            for d in ti.static(range(3)):
+                self.st.v_drift[r][d] = ti.cast(v_drift[r, d], self.fp)
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
-            if slot % ti.static(self._pad) != 0:
+            if lists == 0 or slot % ti.static(self._pad) != 0:
                 continue
             r = slot // ti.static(self._pad)
             self.st.n_coll[r] = 0
@@ -464,31 +496,22 @@ class EDMD:
                 self.st.ev_j[r, i] = -1
                 if ti.static(self.st.tc_model):
                     self.st.t_last[r, i] = -prediction.INF
-
-    @ti.kernel
-    def _predict_range(self, lo: ti.i32, hi: ti.i32, which: ti.types.ndarray()):
-        """Full predictions of particles lo..hi-1 of the replicas with which[r] = 1."""
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
             if slot % ti.static(self._pad) != 0:
                 continue
             r = slot // ti.static(self._pad)
             if which[r] != 0:
-                for i in range(lo, hi):
+                for i in range(plo, phi):
                     prediction.predict(self.st, r, i, -1)
-
-    @ti.kernel
-    def _heap_build_range(self, lo: ti.i32, hi: ti.i32, n: ti.i32):
-        """Floyd's heapify of n = N nodes, the sift-downs of nodes hi-1 down to lo (hi = N // 2 first:
-        the nodes are first placed in identity order, keyed by ev_t); n an argument as in _rebuild_lists."""
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
-            if slot % ti.static(self._pad) != 0:
+            if heap == 0 or slot % ti.static(self._pad) != 0:
                 continue
             r = slot // ti.static(self._pad)
-            if hi == n // 2:
+            if hhi == n // 2:
                 for s in range(n):
                     scheduling.place(self.st, r, s, s, self.st.ev_t[r, s])
-            k = hi - 1
-            while k >= lo:
+            k = hhi - 1
+            while k >= hlo:
                 scheduling.sift_down(self.st, r, k, n)
                 k -= 1
 
@@ -576,8 +599,7 @@ class EDMD:
                 reg.v_star is None) != (self.reg.v_star is None):
             raise ValueError("configure: the restitution law's kind and the tc and v* rules are compiled in; "
                              "build another EDMD for them")
-        self.law, self.reg, self.max_event_rate = law, reg, max_event_rate
-        self.st.law_p.from_numpy(law_parameters(self.law, self.reg).astype(self._np_fp))
+        self.law, self.reg, self.max_event_rate = law, reg, max_event_rate  # into law_p at the next rebuild
         self.stats = RunStats()
         self._initialised = False
 
@@ -617,10 +639,9 @@ class EDMD:
         self._huge_pages()
 
     def _set_v_drift(self, v_drift: np.ndarray) -> None:
-        """(R, 3) mean velocity each replica should keep: on the device for the drift
-        removal, on the host for the drift check (a device read is a kernel launch)."""
-        self._v_drift = v_drift
-        self.st.v_drift.from_numpy(v_drift.astype(self._np_fp))
+        """(R, 3) mean velocity each replica should keep: on the host for the drift check (a device read is a
+        kernel launch), and on the device for the drift removal from the next rebuild (:meth:`_rebuild`) on."""
+        self._v_drift = np.asarray(v_drift, dtype=np.float64)
 
     def _huge_pages(self) -> None:
         """Large states: map the field memory with huge pages (speed only; see backend)."""
@@ -673,8 +694,7 @@ class EDMD:
                 for t in np.unique(at[drifted]):  # the removal of EDMD.sample: shift, then every event re-predicted
                     which = (drifted & (at == t)).astype(np.int32)
                     self._remove_drift(float(t), which)
-                    for lo in range(0, self._N, self._predict_chunk):
-                        self._predict_range(lo, min(lo + self._predict_chunk, self._N), which)
+                    self._predict_again(which)
                 removed += int(drifted.sum())
                 self._mark_drift_removed(drifted.astype(np.int32))
                 unfinished = self._advance_samples(times, times.size, 0, chunk, tol, block.upos, block.uslot,
@@ -825,8 +845,7 @@ class EDMD:
         if not which.any():
             return False
         self._remove_drift(float(t), which)
-        for lo in range(0, self._N, self._predict_chunk):  # then all events re-predicted
-            self._predict_range(lo, min(lo + self._predict_chunk, self._N), which)
+        self._predict_again(which)  # then all events re-predicted
         self.stats.drift_removals += int(which.sum())
         return True
 
