@@ -270,6 +270,9 @@ class EDMD:
         self._event_chunk = None if limit is None else max(1, limit // 1600)
         self.stats = RunStats()
         self._initialised = False
+        # >= every replica's t_now (the latest start or stop time asked for): a sampling time at or after it needs
+        # no device read to be checked (a read is a kernel of Taichi's own, compiled and loaded at every start)
+        self._t_bound = 0.0
         self._huge = False  # huge pages asked for (large states only, once)
 
     # ------------------------------------------------------------------ kernels
@@ -635,6 +638,7 @@ class EDMD:
         # the momentum the start means to have: zero (round-off of the start is drift too)
         self._set_v_drift(np.zeros((self.R, 3)))
         self._rebuild()
+        self._t_bound = 0.0
         self._initialised = True
         self._huge_pages()
 
@@ -656,6 +660,7 @@ class EDMD:
         self._load(position.astype(self._np_fp, copy=False), velocity.astype(self._np_fp, copy=False), float(t))
         self._set_v_drift(velocity.mean(axis=1))  # the momentum the caller set
         self._rebuild()
+        self._t_bound = float(t)
         self._initialised = True
         self._huge_pages()
 
@@ -667,6 +672,7 @@ class EDMD:
         up at one instant) or, with ``max_event_rate``, if a chunk's events per
         particle per unit time exceed it.
         """
+        self._t_bound = max(self._t_bound, float(t_stop))  # no replica's t_now passes it (events <= t_stop)
         self._drive(lambda chunk, first: self._advance(float(t_stop), chunk), t_stop, chunk_events)
 
     def advance_samples(self, times, block: "SampleBlock", chunk_events: int | None = None) -> int:
@@ -675,8 +681,10 @@ class EDMD:
         events, samples and drift removals as :meth:`sample`, without a launch per sample.
         Returns the drift removals."""
         times = np.ascontiguousarray(times, dtype=self._np_fp)
-        if times.size and times[0] < float(self.st.t_now.to_numpy().max()):
+        if times.size and times[0] < self._t_bound and times[0] < float(self.st.t_now.to_numpy().max()):
             raise ValueError(f"sampling time {times[0]} is before the current time")
+        if times.size:  # each replica stops at the block's last time at the latest (a drift removal: at a sample)
+            self._t_bound = max(self._t_bound, float(times[-1]))
         if self.info.loop_limit is not None:  # a capped backend: one launch per sample (see _sample_each)
             return self._sample_each(times, block)
         tol = self.momentum_tolerance if self.momentum_tolerance < math.inf else 0.0
@@ -827,9 +835,10 @@ class EDMD:
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or np.any(np.diff(times) < 0):
             raise ValueError("sampling times must be a sorted 1-D list")
-        t_now = float(self.st.t_now.to_numpy().max())
-        if times.size and times[0] < t_now:
-            raise ValueError(f"sampling time {times[0]} is before the current time {t_now}")
+        if times.size and times[0] < self._t_bound:  # only then can a replica's t_now be later (a device read)
+            t_now = float(self.st.t_now.to_numpy().max())
+            if times[0] < t_now:
+                raise ValueError(f"sampling time {times[0]} is before the current time {t_now}")
         for t in times:
             self.advance(t)
             s, moments = self._snapshot_and_moments(t)

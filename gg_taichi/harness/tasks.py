@@ -386,7 +386,7 @@ def run_task(spec_yaml: str, start: int, count: int, arch: str | None = None,
             rec.take(k0, block, int(eng.next_sample.to_numpy().min()), virial=eng.track_virial)
             break
         rec.take(k0, block, virial=eng.track_virial)
-        if progress is not None:
+        if progress is not None and getattr(progress, "enabled", True):  # a device read only for a shown line
             progress(float(rec.grid[k1 - 1]), int(eng.st.n_coll.to_numpy().sum()), eng.stats.wall_s)
     wall = time.perf_counter() - w0
     return rec.result(wall, info, incomplete,

@@ -99,3 +99,29 @@ def test_times_before_now_are_refused():
     blk = SampleBlock.allocate(1, 50, [-1], [0], np.float64)
     with pytest.raises(ValueError, match="before the current time"):
         e.advance_samples(np.array([1.0]), blk)
+    with pytest.raises(ValueError, match="before the current time"):
+        next(e.sample([1.0]))
+
+
+def test_a_time_after_the_last_event_but_before_the_last_stop_is_sampled_as_a_fresh_engine_samples_it(monkeypatch):
+    """The check reads the replicas' t_now only for a time before the latest stop asked for (t_now <= that stop):
+    a time between the last event and that stop is still accepted, and gives the fresh engine's sample; a time at
+    or after every stop asked for is checked without a device read."""
+    backend.init("cpu", "f64")
+    e = _engine(50, 12.0, 0.9, 1, 2)
+    e.advance(5.0)
+    t_now = float(e.st.t_now.to_numpy().max())
+    assert t_now < 5.0
+    t = 0.5 * (t_now + 5.0)
+    (s,) = list(e.sample([t]))
+    (ref,) = list(_engine(50, 12.0, 0.9, 1, 2).sample([t]))
+    assert np.array_equal(s.position, ref.position) and np.array_equal(s.velocity, ref.velocity)
+
+    def no_read():
+        raise AssertionError("t_now read for a time after every stop")
+
+    monkeypatch.setattr(e.st.t_now, "to_numpy", no_read)
+    blk = SampleBlock.allocate(1, 50, [-1], [0], np.float64)
+    e.advance_samples(np.array([6.0]), blk)
+    (late,) = list(e.sample([7.0]))
+    assert late.time == 7.0
