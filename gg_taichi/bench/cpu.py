@@ -494,7 +494,11 @@ def main(argv=None) -> int:
               f"(experiments/fig2-constant-eps.yaml of the repository) or leave the {REPORT_CASE} case out (--cases)",
               file=sys.stderr)
         return 2
-    doc = run(a.cases, a.repeats, cell_factor, Path(a.out), report_spec=Path(a.report_spec))
+    try:
+        doc = run(a.cases, a.repeats, cell_factor, Path(a.out), report_spec=Path(a.report_spec))
+    except (RuntimeError, subprocess.SubprocessError) as exc:  # a case failed: what it said, no traceback
+        print(f"gg-taichi bench: {exc}", file=sys.stderr)
+        return 1
     print(table(doc))
     print(f"\nwritten: {a.out}")
     return 0

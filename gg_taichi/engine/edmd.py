@@ -657,6 +657,7 @@ class EDMD:
         """Start all replicas from (R, N, 3) positions (any images) and velocities at time t."""
         position = np.ascontiguousarray(np.broadcast_to(position, (self.R, self._N, 3)), dtype=np.float64)
         velocity = np.ascontiguousarray(np.broadcast_to(velocity, (self.R, self._N, 3)), dtype=np.float64)
+        self._t_bound = max(self._t_bound, float(t))  # an upper bound of t_now before, during and after the load
         self._load(position.astype(self._np_fp, copy=False), velocity.astype(self._np_fp, copy=False), float(t))
         self._set_v_drift(velocity.mean(axis=1))  # the momentum the caller set
         self._rebuild()
@@ -681,6 +682,8 @@ class EDMD:
         events, samples and drift removals as :meth:`sample`, without a launch per sample.
         Returns the drift removals."""
         times = np.ascontiguousarray(times, dtype=self._np_fp)
+        if times.ndim != 1 or np.any(np.diff(times) < 0):  # the kernel walks them in order
+            raise ValueError("sampling times must be a sorted 1-D list")
         if times.size and times[0] < self._t_bound and times[0] < float(self.st.t_now.to_numpy().max()):
             raise ValueError(f"sampling time {times[0]} is before the current time")
         if times.size:  # each replica stops at the block's last time at the latest (a drift removal: at a sample)

@@ -152,6 +152,17 @@ def test_bench_refuses_a_missing_report_spec_in_one_line(tmp_path, capsys):
     assert not (tmp_path / "b.json").exists()
 
 
+def test_a_failed_case_ends_the_bench_with_what_it_said_and_no_traceback(tmp_path, capsys, monkeypatch):
+    def fails(*args, **kwargs):
+        raise RuntimeError("bench case report: gg-taichi report failed (exit 1):\nthe child's last words")
+
+    monkeypatch.setattr(bench, "run", fails)
+    assert bench.main(["--cases", "elastic-1e3", "-o", str(tmp_path / "b.json")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("gg-taichi bench: bench case report: gg-taichi report failed (exit 1):")
+    assert "the child's last words" in err and "Traceback" not in err and not (tmp_path / "b.json").exists()
+
+
 def test_bench_rejects_zero_repeats(capsys):
     assert bench.main(["--repeats", "0", "-o", "/nonexistent/never-written.json"]) == 2
     err = capsys.readouterr().err.strip()

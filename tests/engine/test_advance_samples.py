@@ -101,6 +101,9 @@ def test_times_before_now_are_refused():
         e.advance_samples(np.array([1.0]), blk)
     with pytest.raises(ValueError, match="before the current time"):
         next(e.sample([1.0]))
+    blk3 = SampleBlock.allocate(1, 50, [-1, -1, -1], [0, 1, 2], np.float64)
+    with pytest.raises(ValueError, match="sorted"):  # the kernel walks the times in order
+        e.advance_samples(np.array([6.0, 9.0, 7.0]), blk3)
 
 
 def test_a_time_after_the_last_event_but_before_the_last_stop_is_sampled_as_a_fresh_engine_samples_it(monkeypatch):
