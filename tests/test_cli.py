@@ -137,9 +137,9 @@ def test_the_run_command_leaves_without_teardown_once_its_dataset_is_written_and
         assert [line for line in done.stdout.splitlines() if not line.startswith("[Taichi]")] == expected, done.stdout
         with netCDF4.Dataset(done.folder / "run.nc") as ds:
             assert ds.variables["temperature"][:].size > 0
-        if name == "run-leaves":  # the kernels of the run that left are in its cache
-            cache = done.folder / "cache"
-            assert len(list(cache.glob("*.tic"))) >= 5 and (cache / "ticache.tcb").exists(), list(cache.iterdir())
+        if name == "run-leaves":  # the kernels of the run that left are in its cache: at least the start's
+            cache = done.folder / "cache"  # placement, velocities and rebuild, and the sampled event loop
+            assert len(list(cache.glob("*.tic"))) >= 4 and (cache / "ticache.tcb").exists(), list(cache.iterdir())
 
 
 def test_check_ok(tmp_path):
