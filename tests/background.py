@@ -33,12 +33,32 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-#: the code of a ``call`` job's child: import the function, call it, its return value as JSON
+#: the code of a ``call`` job's child: import the function, call it, its return value as JSON. "{dir}" in the
+#: arguments is expanded here, after the JSON is decoded (the folder's name may hold a quote or a backslash), and
+#: under ``-O`` (PYTHONOPTIMIZE) the child refuses: the helpers it runs check with plain asserts, which -O removes
 _CALL = ("import importlib, json, pathlib, sys\n"
+         "if sys.flags.optimize:\n"
+         "    sys.exit('background job: python -O (PYTHONOPTIMIZE) removes the asserts of its checks; unset it')\n"
          "sys.path[:0] = json.loads(sys.argv[5])\n"
+         "folder = str(pathlib.Path(sys.argv[4]).parent)\n"
+         "def expand(x):\n"
+         "    if isinstance(x, str):\n"
+         "        return x.replace(_DIR, folder)\n"
+         "    if isinstance(x, list):\n"
+         "        return [expand(v) for v in x]\n"
+         "    if isinstance(x, dict):\n"
+         "        return {k: expand(v) for k, v in x.items()}\n"
+         "    return x\n"
          "mod, fn = sys.argv[1].split(':')\n"
-         "value = getattr(importlib.import_module(mod), fn)(*json.loads(sys.argv[2]), **json.loads(sys.argv[3]))\n"
-         "pathlib.Path(sys.argv[4]).write_text(json.dumps(value))\n")
+         "args, kwargs = expand(json.loads(sys.argv[2])), expand(json.loads(sys.argv[3]))\n"
+         "value = getattr(importlib.import_module(mod), fn)(*args, **kwargs)\n"
+         "pathlib.Path(sys.argv[4]).write_text(json.dumps(value))\n").replace("_DIR", "'{' + 'dir}'")  # not {dir}:
+# Job.prepare would replace it in this code, an argument too
+
+
+def _hide_dir(text: str) -> str:
+    """JSON text whose "{dir}"s :meth:`Job.prepare` leaves alone (JSON's escape of "{"): the child expands them."""
+    return text.replace("{dir}", "\\u007bdir}")
 
 
 @dataclass(frozen=True)
@@ -70,8 +90,8 @@ def call(target: str, *args, job_timeout: float = 900.0, job_path: tuple[str, ..
     result's ``value`` is the function's return value, through JSON (a failed call raises). ``job_path``: folders
     put first on the child's ``sys.path``, as pytest puts a test module's (``paths_of(__file__)``), so that a
     test's own helpers can run as the job."""
-    return Job((sys.executable, "-c", _CALL, target, json.dumps(args), json.dumps(kwargs), "{dir}/value.json",
-                json.dumps([str(p) for p in job_path])), (), job_timeout, returns_value=True)
+    return Job((sys.executable, "-c", _CALL, target, _hide_dir(json.dumps(args)), _hide_dir(json.dumps(kwargs)),
+                "{dir}/value.json", json.dumps([str(p) for p in job_path])), (), job_timeout, returns_value=True)
 
 
 def paths_of(test_file: str) -> tuple[str, ...]:

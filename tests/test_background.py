@@ -86,6 +86,37 @@ def test_a_call_reaches_its_test_modules_helpers_through_job_path(runner, tmp_pa
     assert background.paths_of(sub) == (os.path.dirname(sub), here[0])  # a subfolder's module: it, then tests/
 
 
+#: a call whose arguments name its folder: "{dir}" inside a JSON-encoded argument, a list and a keyword
+FOLDER_ECHO = background.call("test_background:echoed", "{dir}/a", ["{dir}"], key="{dir}",
+                              job_path=background.paths_of(__file__))
+
+
+def echoed(*args, **kwargs):
+    return [list(args), kwargs]
+
+
+def test_a_calls_folder_reaches_its_arguments_whatever_its_name_holds(runner, tmp_path):
+    """The folder's name is put into a call's arguments after their JSON is decoded: a quote or a backslash in
+    it (JSON's own escapes) reaches the function as it is."""
+    folder = tmp_path / 'a "quoted" \\ name'
+    done = background.result("folder-echo", FOLDER_ECHO, folder)
+    assert done.value == [[f"{folder}/a", [str(folder)]], {"key": str(folder)}]
+
+
+def test_the_suite_and_its_call_jobs_refuse_python_minus_o(tmp_path):
+    """-O removes plain asserts: those of the helpers that the tests and their jobs run (backend checks, the hard
+    cases' judge) would pass whatever they check. pytest refuses to start, and a call job's child refuses too."""
+    import subprocess
+
+    env = dict(os.environ, PYTHONOPTIMIZE="1")
+    p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--co", __file__],
+                       capture_output=True, text=True, env=env, timeout=120, cwd=Path(__file__).parent)
+    assert p.returncode != 0 and "PYTHONOPTIMIZE" in p.stdout + p.stderr, p.stdout + p.stderr
+    job = SQUARE.prepare(tmp_path / "o")
+    c = subprocess.run(job, capture_output=True, text=True, env=env, timeout=60)
+    assert c.returncode == 1 and "removes the asserts" in c.stderr and not (tmp_path / "o" / "value.json").exists()
+
+
 def test_a_failed_call_raises_with_the_childs_stderr(runner):
     runner({"fails": FAILS})
     with pytest.raises(RuntimeError, match=r"(?s)'fails' failed \(exit 1\).*TypeError"):

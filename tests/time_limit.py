@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import threading
 import time
 import traceback
@@ -37,7 +38,12 @@ def limit_s() -> float:
 
 
 def pytest_configure(config):
-    """A GG_TAICHI_TEST_LIMIT that is not a number stops the session before any test, in one line."""
+    """A GG_TAICHI_TEST_LIMIT that is not a number stops the session before any test, in one line; so does -O
+    (PYTHONOPTIMIZE), which removes the plain asserts of the helpers the tests run (tests/backend_checks.py and
+    the jobs' helpers), so that their checks would pass whatever they see."""
+    if sys.flags.optimize:
+        raise pytest.UsageError("python -O (PYTHONOPTIMIZE) removes the asserts of the suite's helper checks; "
+                                "run the tests without it")
     try:
         limit_s()
     except ValueError:
