@@ -52,8 +52,11 @@ _CALL = ("import importlib, json, pathlib, sys\n"
          "mod, fn = sys.argv[1].split(':')\n"
          "args, kwargs = expand(json.loads(sys.argv[2])), expand(json.loads(sys.argv[3]))\n"
          "value = getattr(importlib.import_module(mod), fn)(*args, **kwargs)\n"
-         "pathlib.Path(sys.argv[4]).write_text(json.dumps(value))\n").replace("_DIR", "'{' + 'dir}'")  # not {dir}:
-# Job.prepare would replace it in this code, an argument too
+         "pathlib.Path(sys.argv[4]).write_text(json.dumps(value))\n"
+         "import os\n"  # no interpreter teardown: Taichi 1.7.4's crashes now and then (fresh_interpreter.py)
+         "sys.stdout.flush()\n"
+         "sys.stderr.flush()\n"
+         "os._exit(0)\n").replace("_DIR", "'{' + 'dir}'")  # not {dir}: Job.prepare would replace it in this code
 
 
 def _hide_dir(text: str) -> str:

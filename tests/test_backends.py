@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 import background
+from fresh_interpreter import WITHOUT_TEARDOWN
 
 HERE = Path(__file__).resolve().parent
 CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
@@ -35,7 +36,8 @@ def vulkan_present() -> bool:
     code = ("from gg_taichi import backend\n"
             "try:\n    print(backend.init('vulkan', 'f32').arch)\nexcept backend.BackendError:\n    print('none')\n")
     try:
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+        out = subprocess.run([sys.executable, "-c", code + WITHOUT_TEARDOWN],
+                             capture_output=True, text=True, timeout=120,
                              env={**os.environ, "PYTHONPATH": str(HERE.parent)}).stdout
     except subprocess.TimeoutExpired:
         return False
