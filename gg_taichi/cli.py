@@ -133,7 +133,8 @@ def _children_alive() -> bool:
 
 def _leave(code: int, taichi: bool = False) -> None:
     """End the process now, without the interpreter's teardown: freeing matplotlib's and NumPy's modules
-    and objects took ~0.3 s of a 4 s report, and Taichi's modules and runtime ~0.2 s of a 3.6 s tiny run.
+    and objects took ~0.3 s of a 4 s report, and Taichi's modules and runtime ~0.2 s of a 3.6 s tiny run; and
+    Taichi 1.7.4's teardown crashes now and then on a busy machine (SIGSEGV once the last line has run).
     Only for a command whose outputs are all written, renamed and closed (the report's are, by
     ``atomic_write``; a run's datasets are renamed into place), run as the process itself (:func:`main` with
     argv None), and where :func:`_may_leave`. ``taichi``: Taichi is stopped first (its program's finalize
@@ -191,7 +192,10 @@ def main(argv=None, restart: bool | None = None) -> int:
     if args.command == "report":
         return _report(args, leave=argv is None)
     if args.command == "study":
-        return _study(args)
+        code = _study(args)
+        if argv is None and _may_leave(taichi=True):  # its dataset is written: no teardown (Taichi's may crash)
+            _leave(code, taichi=True)
+        return code
     from . import specs
 
     try:

@@ -142,6 +142,20 @@ def test_the_run_command_leaves_without_teardown_once_its_dataset_is_written_and
             assert len(list(cache.glob("*.tic"))) >= 4 and (cache / "ticache.tcb").exists(), list(cache.iterdir())
 
 
+def test_the_study_command_leaves_without_teardown_once_its_dataset_is_written(monkeypatch):
+    """As run: the study command as the process itself ends by cli._leave (Taichi stopped first: its teardown may
+    crash, docs in README), and main() called with an argv returns the study's code."""
+    import gg_taichi.cli as cli_module
+
+    left = []
+    monkeypatch.setattr(cli_module, "_study", lambda args: 0)
+    monkeypatch.setattr(cli_module, "_may_leave", lambda taichi=False: True)
+    monkeypatch.setattr(cli_module, "_leave", lambda code, taichi=False: left.append((code, taichi)))
+    monkeypatch.setattr(sys, "argv", ["gg-taichi", "study", "s.yaml", "-o", "s.nc"])
+    assert cli_module.main(None) == 0 and left == [(0, True)]
+    assert cli_module.main(["study", "s.yaml", "-o", "s.nc"]) == 0 and left == [(0, True)]
+
+
 def test_check_ok(tmp_path):
     out = cli("check", str(write(tmp_path, GOOD)))
     assert out.returncode == 0 and out.stdout.startswith("ok: tiny")
