@@ -5,8 +5,8 @@ import sys
 
 #: the last lines of a child's code that started Taichi: it ends without the interpreter's teardown, as `gg-taichi`
 #: does (``cli``). Taichi 1.7.4's teardown crashes now and then (SIGSEGV) on a busy machine, after ``ti.init``
-#: alone: plain ``import taichi as ti; ti.init(arch=ti.cpu)`` crashed in 3 of ~25 exits with two such loops
-#: running, 2026-12-21; with os._exit, 0 of 160. What the child prints or returns is all written before.
+#: alone: 5 of ~150 exits with a busy loop beside them (plain ``import taichi as ti; ti.init(arch=ti.cpu)``: 1 of
+#: ~48), 2026-12-21; with os._exit, 0 of 160. What the child prints or returns is all written before.
 WITHOUT_TEARDOWN = "\nimport os as _os, sys as _sys\n_sys.stdout.flush()\n_sys.stderr.flush()\n_os._exit(0)\n"
 
 #: a Python expression: the SciPy modules loaded so far, sorted
