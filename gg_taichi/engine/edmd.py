@@ -441,13 +441,13 @@ class EDMD:
             self._rebuild_range(1, n, n_cells, *host, 0, n, all_replicas, 1, 0, n // 2)
             return
         self._rebuild_range(1, n, n_cells, *host, 0, 0, all_replicas, 0, 0, 0)
-        for lo in range(0, n, self._predict_chunk):
-            self._rebuild_range(0, n, n_cells, *host, lo, min(lo + self._predict_chunk, n), all_replicas, 0, 0, 0)
+        self._predict_again(all_replicas)
         for hi in range(n // 2, 0, -self._heap_chunk):
             self._rebuild_range(0, n, n_cells, *host, 0, 0, all_replicas, 1, max(hi - self._heap_chunk, 0), hi)
 
     def _predict_again(self, which: np.ndarray) -> None:
-        """Full predictions of every particle of the replicas with which[r] = 1 (after a drift removal)."""
+        """Full predictions of every particle of the replicas with which[r] = 1 (after a drift removal, and the
+        rebuild's where launches are ranges), in launches of ``_predict_chunk`` particles."""
         n, n_cells = self._N, self.st.M ** 3
         host = (np.zeros(N_PARAMS, self._np_fp), np.zeros((self.R, 3), self._np_fp))  # not read: no lists step
         for lo in range(0, n, self._predict_chunk):
