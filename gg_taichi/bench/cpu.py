@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import OutputError, atomic_write, check_outputs
-from .machine import CARD_SPEED_LOOP, card_speed, cpu_model
+from .machine import CARD_SPEED_LOOP, card_speed, cpu_model, timed_cli
 from .report import REPORT_CASE, REPORT_SPEC, measure_report
 from .report import table_line as report_line
 
@@ -83,22 +83,12 @@ backend: {arch: cpu}
 def _startup_run(spec_path: Path, out_path: Path, cache_dir: str) -> dict:
     """One ``gg-taichi run`` of the start-up spec in a fresh process with its offline cache in
     cache_dir: wall and CPU seconds of the whole process, and the run's collisions."""
-    import resource
-
-    env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache_dir, GG_TAICHI_THREADS="")
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    w0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", "gg_taichi.cli", "run", str(spec_path), "-o", str(out_path),
-                          "--force", "--no-progress"], capture_output=True, text=True, env=env, check=False)
-    wall = time.perf_counter() - w0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if out.returncode != 0:
-        raise RuntimeError(f"bench case {STARTUP_CASE} failed (exit {out.returncode}):\n{out.stderr[-2000:]}")
+    wall, cpu = timed_cli(["run", spec_path, "-o", out_path, "--force", "--no-progress"], STARTUP_CASE,
+                          "gg-taichi run", env=dict(TI_OFFLINE_CACHE_FILE_PATH=cache_dir, GG_TAICHI_THREADS=""))
     import netCDF4
 
     with netCDF4.Dataset(out_path) as ds:
         collisions = int(ds.getncattr("collisions"))
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return dict(wall_s=wall, cpu_s=cpu, collisions=collisions)
 
 
@@ -379,7 +369,8 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
         sampling = _child(SAMPLING_CASE[0], repeats, cell_factor, cache)
     startup = measure_startup(repeats) if startup else None
     report = measure_report(repeats, report_spec) if report else None
-    card = dict(start_s=card_start, end_s=card_speed(card_rounds), rounds=card_rounds, loop=CARD_SPEED_LOOP)
+    card = dict(start_s=card_start, end_s=card_speed(card_rounds), rounds=card_rounds,
+                loop=CARD_SPEED_LOOP)
     for r in results:  # the report reads every figure from the results list
         r["compile_cold_s"] = cold["compile_s"]
         r["compile_warm_s"] = warm["compile_s"]

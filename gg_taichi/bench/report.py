@@ -12,13 +12,10 @@ import hashlib
 import json
 import os
 import statistics
-import subprocess
-import sys
 import tempfile
-import time
 from pathlib import Path
 
-from .machine import cpu_model
+from .machine import cpu_model, timed_cli
 
 #: the case's name in ``--cases`` and in the JSON
 REPORT_CASE = "report"
@@ -27,34 +24,11 @@ REPORT_CASE = "report"
 #: this package (the project installs editable, from its clone)
 REPORT_SPEC = Path(__file__).resolve().parents[2] / "experiments" / "fig2-constant-eps.yaml"
 
-#: seconds a single run or report may take before the case fails (a hung child must not hang the bench)
-CHILD_TIMEOUT_S = 1800
-
-
-def _cli(args, what: str) -> tuple[float, float]:
-    """``gg-taichi ARGS`` in a fresh process: (wall s, CPU s of it and its children); RuntimeError on a non-zero
-    exit, with the end of its stderr."""
-    import resource
-
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    try:
-        out = subprocess.run([sys.executable, "-m", "gg_taichi.cli", *map(str, args)], capture_output=True,
-                             text=True, check=False, timeout=CHILD_TIMEOUT_S, stdin=subprocess.DEVNULL)
-    except subprocess.TimeoutExpired as exc:
-        raise RuntimeError(f"bench case {REPORT_CASE}: {what} took more than {CHILD_TIMEOUT_S} s") from exc
-    wall = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if out.returncode != 0:
-        raise RuntimeError(f"bench case {REPORT_CASE}: {what} failed (exit {out.returncode}):\n{out.stderr[-2000:]}")
-    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-
-
 def _report(dataset: Path, folder: Path) -> dict:
     """One timed ``gg-taichi report`` of ``dataset`` into ``folder`` (its page, JSON and index there)."""
     folder.mkdir()
-    wall, cpu = _cli(["report", dataset, "-o", folder / "report.html", "--json", folder / "report.json"],
-                     "gg-taichi report")
+    wall, cpu = timed_cli(["report", dataset, "-o", folder / "report.html", "--json", folder / "report.json"],
+                          REPORT_CASE, "gg-taichi report")
     doc = json.loads((folder / "report.json").read_text())
     doc.pop("report", None)  # the page's own path
     page = (folder / "report.html").read_bytes()
@@ -73,7 +47,7 @@ def measure_report(repeats: int, spec: Path = REPORT_SPEC) -> dict:
     with tempfile.TemporaryDirectory(prefix="gg-taichi-report-bench-") as tmp:
         tmp = Path(tmp)
         dataset = tmp / f"{spec.stem}.nc"
-        run_s, _ = _cli(["run", spec, "-o", dataset, "--no-progress"], f"gg-taichi run {spec}")
+        run_s, _ = timed_cli(["run", spec, "-o", dataset, "--no-progress"], REPORT_CASE, f"gg-taichi run {spec}")
         size = dataset.stat().st_size
         warm_up = _report(dataset, tmp / "warm-up")
         runs = [_report(dataset, tmp / f"report-{k}") for k in range(repeats)]

@@ -125,7 +125,7 @@ def test_report_case_refuses_reports_that_differ(tmp_path, monkeypatch):
 
     reports = []
 
-    def fake_cli(args, what, differ_at):
+    def fake_cli(args, case, what, differ_at):
         if args[0] == "run":  # run SPEC -o DATASET --no-progress
             Path(args[3]).write_bytes(b"a dataset")
         else:  # report DATASET -o PAGE --json JSON
@@ -135,11 +135,11 @@ def test_report_case_refuses_reports_that_differ(tmp_path, monkeypatch):
                                                  "differs": len(reports) == differ_at}))
         return 1.0, 1.0
 
-    monkeypatch.setattr(rb, "_cli", lambda args, what: fake_cli(args, what, differ_at=3))
+    monkeypatch.setattr(rb, "timed_cli", lambda args, case, what: fake_cli(args, case, what, differ_at=3))
     with pytest.raises(RuntimeError, match="3 reports of one dataset gave 2 different pages or JSON documents"):
         rb.measure_report(2, tmp_path / "s.yaml")
     reports.clear()
-    monkeypatch.setattr(rb, "_cli", lambda args, what: fake_cli(args, what, differ_at=0))
+    monkeypatch.setattr(rb, "timed_cli", lambda args, case, what: fake_cli(args, case, what, differ_at=0))
     rep = rb.measure_report(2, tmp_path / "s.yaml")
     assert rep["wall_s"] == 1.0 and rep["verdict"] == "pass" and len(reports) == 3
 
