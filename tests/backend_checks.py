@@ -233,7 +233,7 @@ def main(arch, precision, out_path, only=None):
 
 
 if __name__ == "__main__":
+    from fresh_interpreter import exit_without_teardown
+
     main(*sys.argv[1:5])
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)  # no interpreter teardown: Taichi 1.7.4's crashes now and then (fresh_interpreter.py)
+    exit_without_teardown()  # Taichi 1.7.4's teardown crashes now and then (fresh_interpreter.py)

@@ -33,6 +33,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from fresh_interpreter import WITHOUT_TEARDOWN  # a call job's child ends so: Taichi 1.7.4's teardown may crash
+
 #: the code of a ``call`` job's child: import the function, call it, its return value as JSON. "{dir}" in the
 #: arguments is expanded here, after the JSON is decoded (the folder's name may hold a quote or a backslash), and
 #: under ``-O`` (PYTHONOPTIMIZE) the child refuses: the helpers it runs check with plain asserts, which -O removes
@@ -53,10 +55,7 @@ _CALL = ("import importlib, json, pathlib, sys\n"
          "args, kwargs = expand(json.loads(sys.argv[2])), expand(json.loads(sys.argv[3]))\n"
          "value = getattr(importlib.import_module(mod), fn)(*args, **kwargs)\n"
          "pathlib.Path(sys.argv[4]).write_text(json.dumps(value))\n"
-         "import os\n"  # no interpreter teardown: Taichi 1.7.4's crashes now and then (fresh_interpreter.py)
-         "sys.stdout.flush()\n"
-         "sys.stderr.flush()\n"
-         "os._exit(0)\n").replace("_DIR", "'{' + 'dir}'")  # not {dir}: Job.prepare would replace it in this code
+         ).replace("_DIR", "'{' + 'dir}'") + WITHOUT_TEARDOWN  # not {dir}: Job.prepare would replace it in this code
 
 
 def _hide_dir(text: str) -> str:

@@ -1,5 +1,6 @@
 """Code run in a new interpreter, for what it imports: no module of the test process counts there."""
 
+import os
 import subprocess
 import sys
 
@@ -8,6 +9,13 @@ import sys
 #: alone: 5 of ~150 exits with a busy loop beside them (plain ``import taichi as ti; ti.init(arch=ti.cpu)``: 1 of
 #: ~48), 2026-12-21; with os._exit, 0 of 160. What the child prints or returns is all written before.
 WITHOUT_TEARDOWN = "\nimport os as _os, sys as _sys\n_sys.stdout.flush()\n_sys.stderr.flush()\n_os._exit(0)\n"
+
+
+def exit_without_teardown() -> None:
+    """:data:`WITHOUT_TEARDOWN` for a script of the tests' own (``backend_checks.py``): exit 0 now, streams flushed."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 #: a Python expression: the SciPy modules loaded so far, sorted
 SCIPY_LOADED = "sorted(m for m in sys.modules if m.split('.')[0] == 'scipy')"
