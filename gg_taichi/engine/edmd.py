@@ -36,7 +36,7 @@ import numpy as np
 from .. import backend
 from ..backend import ti
 from ..theory.geometry import number_density, volume_fraction
-from . import cells, collision, placement, prediction, rng, sampling, scheduling
+from . import cells, collision, placement, prediction, rng, sampling
 from .cells import CellGrid
 from .collision import CollisionRules, EventLog
 from .placement import PlacementError, fcc_positions
@@ -242,6 +242,10 @@ class EDMD:
         self.jammed = T.field(ti.i32, self.R)  # 1: the replica's random placement jammed
         self.next_sample = T.field(ti.i32, self.R)  # the block's next sample (_advance_samples)
         self.drift_state = T.field(ti.i32, self.R)  # _advance_samples: 1 drifted (host removes it), 2 removed
+        # particles 0..predicted[r]-1 have their events predicted since the last rebuild or drift removal; the
+        # event loops predict the rest, in index order, before their next event (_carry_out's one call site of
+        # predict: the rebuild kernel without a copy of the cell scan, issue 19)
+        self.predicted = T.field(ti.i32, self.R)
         T.finalize()
         self._np_fp = np.float64 if self.fp == ti.f64 else np.float32  # host arrays the kernels see
         # the law's parameters reach st.law_p, and the mean velocity each replica should keep st.v_drift, with
@@ -265,7 +269,6 @@ class EDMD:
         # event two predictions, a placement attempt < ~300
         limit = self.info.loop_limit
         self._predict_chunk = N if limit is None else max(1, limit // 800)
-        self._heap_chunk = N if limit is None else max(1, limit // (4 * max(1, N.bit_length())))
         self._place_chunk = N if limit is None else max(1, limit // 1200)
         self._event_chunk = None if limit is None else max(1, limit // 1600)
         self.stats = RunStats()
@@ -286,37 +289,48 @@ class EDMD:
                 continue
             r = slot // ti.static(self._pad)
             n = ti.i64(0)
+            k = self.predicted[r]
             self.done[r] = 0
             self.t_begin[r] = self.st.t_now[r]
             while n < max_events:
                 i = self.st.heap[r, 0]
                 t = self.st.heap_t[r, 0]
-                if t > t_stop:
+                predicting = k < ti.static(self._N)
+                if predicting:  # a rebuild's predictions first: not events (no budget, no time)
+                    i = k
+                    k += 1
+                elif t > t_stop:
                     self.done[r] = 1
                     break
-                self._carry_out(r, i, t)
-                n += 1
+                else:
+                    n += 1
+                self._carry_out(r, i, t, predicting)
+            self.predicted[r] = k
             self.popped[r] = n
             unfinished += 1 - self.done[r]
         return unfinished
 
     @ti.func
-    def _carry_out(self, r, i, t):
+    def _carry_out(self, r, i, t, predicting):
         """Replica r's event of particle i at t (the heap's top): a crossing, a stale prediction renewed or a
-        collision, then the particles it touched re-predicted; the one body of both event-loop kernels."""
-        self.st.t_now[r] = t
-        face = self.st.ev_x[r, i]
+        collision, then the particles it touched re-predicted; the one body of both event-loop kernels.
+        predicting: no event, particle i's first prediction after a rebuild or a drift removal (full scan at
+        t_now; the heap updated, as every prediction updates it)."""
+        face = -1
         second = -1  # the other particle to re-predict, if any
-        if face >= 0:
-            cells.cross(self.st, r, i, face, t)
-        else:
-            j = self.st.ev_j[r, i]
-            if prediction.stale(self.st, r, i, j):
-                self.st.n_stale[r] = self.st.n_stale[r] + 1
+        if not predicting:
+            self.st.t_now[r] = t
+            face = self.st.ev_x[r, i]
+            if face >= 0:
+                cells.cross(self.st, r, i, face, t)
             else:
-                collision.collide(self.st, self.rules, self.log, r, i, j, t)
-                second = j
-        # one call site of predict keeps the kernel small (compile time)
+                j = self.st.ev_j[r, i]
+                if prediction.stale(self.st, r, i, j):
+                    self.st.n_stale[r] = self.st.n_stale[r] + 1
+                else:
+                    collision.collide(self.st, self.rules, self.log, r, i, j, t)
+                    second = j
+        # one call site of predict keeps the kernels small (compile time)
         for q in range(2):
             p = i if q == 0 else second
             if p >= 0:
@@ -351,13 +365,18 @@ class EDMD:
                 self.next_sample[r] = 0
                 self.drift_state[r] = 0
             n = ti.i64(0)
+            k = self.predicted[r]
             b = self.next_sample[r]
             self.t_begin[r] = self.st.t_now[r]
             while b < n_times and n < max_events:
                 t_stop = ti.cast(times[b], self.fp)
                 i = self.st.heap[r, 0]
                 t = self.st.heap_t[r, 0]
-                if t > t_stop:  # no event before the sample: take it
+                predicting = k < ti.static(self._N)
+                if predicting:  # a rebuild's predictions first: not events (no budget, no time)
+                    i = k
+                    k += 1
+                elif t > t_stop:  # no event before the sample: take it
                     if self._drifted_at(r, b, t_stop, tolerance, upos, uslot):
                         self.drift_state[r] = 1  # the host removes the drift, then the sample is taken
                         break
@@ -365,8 +384,10 @@ class EDMD:
                     self.drift_state[r] = 0
                     b += 1
                     continue
-                self._carry_out(r, i, t)
-                n += 1
+                else:
+                    n += 1
+                self._carry_out(r, i, t, predicting)
+            self.predicted[r] = k
             self.next_sample[r] = b
             self.done[r] = 1 if b >= n_times else 0
             self.popped[r] = n
@@ -424,60 +445,50 @@ class EDMD:
             lvirial[r, k] = self.st.virial[r]
 
     def _rebuild(self):
-        """The host's values in (the law's parameters, each replica's mean velocity to keep), counters cleared;
-        cells, predictions and heaps from pos/vel, all particles at t_now.
+        """The host's values in (the law's parameters, each replica's mean velocity to keep), counters cleared,
+        cells and identity heaps from pos/vel, all particles at t_now, and every particle's prediction pending:
+        the event loops predict them, in index order, before their first event (each prediction updates the
+        heap, so the heap is whole once they are done; the same pops, so the same bits, as a heap built after
+        the predictions).
 
-        One kernel of three steps (:meth:`_rebuild_range`), in one launch on the CPU (each launch of a kernel
-        compiled apart costs Taichi's AST transform and the machine code of a module of its own at every start:
-        ~0.03 s each, issue 19). Where the backend caps the loop iterations of an invocation
-        (``BackendInfo.loop_limit``: lavapipe ends every loop of an invocation after 65535 in all) the steps run
-        in launches of their own, the predictions and heaps in ranges: the same operations in the same order.
-        """
-        n, n_cells = self._N, self.st.M ** 3
+        One launch (:meth:`_rebuild_lists`): each kernel compiled apart costs Taichi's AST transform and the
+        machine code of a module of its own at every start, and a copy of the cell scan in a kernel of its own
+        costs its compile again (issue 19). Where the backend caps the loop iterations of an invocation
+        (``BackendInfo.loop_limit``: lavapipe ends every loop of an invocation after 65535 in all) the host
+        predicts in ranges instead (:meth:`_predict_pending`)."""
         host = (np.ascontiguousarray(law_parameters(self.law, self.reg), dtype=self._np_fp),
                 np.ascontiguousarray(self._v_drift, dtype=self._np_fp))
-        all_replicas = np.ones(self.R, np.int32)
-        if self._predict_chunk >= n and self._heap_chunk >= n:
-            self._rebuild_range(1, n, n_cells, *host, 0, n, all_replicas, 1, 0, n // 2)
-            return
-        self._rebuild_range(1, n, n_cells, *host, 0, 0, all_replicas, 0, 0, 0)
-        self._predict_again(all_replicas)
-        for hi in range(n // 2, 0, -self._heap_chunk):
-            self._rebuild_range(0, n, n_cells, *host, 0, 0, all_replicas, 1, max(hi - self._heap_chunk, 0), hi)
+        self._rebuild_lists(self._N, self.st.M ** 3, *host)
+        self._predict_pending(np.ones(self.R, np.int32))
 
-    def _predict_again(self, which: np.ndarray) -> None:
-        """Full predictions of every particle of the replicas with which[r] = 1 (after a drift removal, and the
-        rebuild's where launches are ranges), in launches of ``_predict_chunk`` particles."""
-        n, n_cells = self._N, self.st.M ** 3
-        host = (np.zeros(N_PARAMS, self._np_fp), np.zeros((self.R, 3), self._np_fp))  # not read: no lists step
-        for lo in range(0, n, self._predict_chunk):
-            self._rebuild_range(0, n, n_cells, *host, lo, min(lo + self._predict_chunk, n), which, 0, 0, 0)
+    def _predict_pending(self, which: np.ndarray) -> None:
+        """Where the backend caps the loop iterations of an invocation: the pending predictions of the replicas
+        with which[r] = 1 (after a rebuild or a drift removal, all of them), in launches of ``_predict_chunk``
+        particles, in index order, as the event loops would make them. Elsewhere nothing: the event loops make
+        them, and the cell scan is compiled into no other kernel."""
+        if self.info.loop_limit is None:
+            return
+        for lo in range(0, self._N, self._predict_chunk):
+            self._predict_range(lo, min(lo + self._predict_chunk, self._N), which)
 
     @ti.kernel
-    def _rebuild_range(self, lists: ti.i32, n: ti.i32, n_cells: ti.i32, law_p: ti.types.ndarray(ndim=1),
-                       v_drift: ti.types.ndarray(ndim=2), plo: ti.i32, phi: ti.i32, which: ti.types.ndarray(),
-                       heap: ti.i32, hlo: ti.i32, hhi: ti.i32):
-        """The steps of a rebuild that a launch asks for, each its own top-level loop, in this order (as launches
-        of their own would run them):
-
-        * lists != 0: the host's values in (``law_p`` (N_PARAMS,), the law's parameters; ``v_drift`` (R, 3), each
-          replica's mean velocity to keep: they ride on this launch, since a ``from_numpy`` is a kernel of
-          Taichi's own to compile and load at every start), counters cleared, cell lists from the positions,
-          identity heaps, no predictions;
-        * full predictions of particles plo..phi-1 of the replicas with which[r] = 1 (none where plo = phi);
-        * heap != 0: Floyd's heapify of n = N nodes, the sift-downs of nodes hhi-1 down to hlo (hhi = N // 2
-          first: the nodes are first placed in identity order, keyed by ev_t).
+    def _rebuild_lists(self, n: ti.i32, n_cells: ti.i32, law_p: ti.types.ndarray(ndim=1),
+                       v_drift: ti.types.ndarray(ndim=2)):
+        """A rebuild, each step its own top-level loop: the host's values in (``law_p`` (N_PARAMS,), the law's
+        parameters; ``v_drift`` (R, 3), each replica's mean velocity to keep: they ride on this launch, since a
+        ``from_numpy`` is a kernel of Taichi's own to compile and load at every start), counters cleared, cell
+        lists from the positions, identity heaps keyed INF, no prediction made (``predicted`` = 0).
 
         n = N and n_cells = M^3 are arguments, not constants: a compile-time trip count lets LLVM unroll the list
         insertion, which doubled the lists' compile and first launch (issue 19)."""
         M = ti.static(self.st.M)
-        for k in range(law_p.shape[0] * lists):
+        for k in range(law_p.shape[0]):
             self.st.law_p[k] = ti.cast(law_p[k], self.fp)
-        for r in range(self.R * lists):
+        for r in range(self.R):
             for d in ti.static(range(3)):
                 self.st.v_drift[r][d] = ti.cast(v_drift[r, d], self.fp)
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
-            if lists == 0 or slot % ti.static(self._pad) != 0:
+            if slot % ti.static(self._pad) != 0:
                 continue
             r = slot // ti.static(self._pad)
             self.st.n_coll[r] = 0
@@ -485,6 +496,7 @@ class EDMD:
             self.st.n_stale[r] = 0
             self.st.virial[r] = 0.0
             self.log.log_n[r] = 0
+            self.predicted[r] = 0
             cells.cells_clear(self.st, r, n_cells)
             for i in range(n):
                 self.st.tp[r, i] = self.st.t_now[r]
@@ -499,24 +511,19 @@ class EDMD:
                 self.st.ev_j[r, i] = -1
                 if ti.static(self.st.tc_model):
                     self.st.t_last[r, i] = -prediction.INF
+
+    @ti.kernel
+    def _predict_range(self, lo: ti.i32, hi: ti.i32, which: ti.types.ndarray()):
+        """Full predictions of particles lo..hi-1 of the replicas with which[r] = 1 (the next pending ones:
+        ``predicted`` = lo), for a backend that caps an invocation's loop iterations (:meth:`_predict_pending`)."""
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
             if slot % ti.static(self._pad) != 0:
                 continue
             r = slot // ti.static(self._pad)
             if which[r] != 0:
-                for i in range(plo, phi):
+                for i in range(lo, hi):
                     prediction.predict(self.st, r, i, -1)
-        for slot in range(self.R * ti.static(self._pad)):  # see self._pad
-            if heap == 0 or slot % ti.static(self._pad) != 0:
-                continue
-            r = slot // ti.static(self._pad)
-            if hhi == n // 2:
-                for s in range(n):
-                    scheduling.place(self.st, r, s, s, self.st.ev_t[r, s])
-            k = hhi - 1
-            while k >= hlo:
-                scheduling.sift_down(self.st, r, k, n)
-                k -= 1
+                self.predicted[r] = hi
 
     @ti.kernel
     def _load(self, pos: ti.types.ndarray(), vel: ti.types.ndarray(), t0: float):
@@ -566,7 +573,7 @@ class EDMD:
     @ti.kernel
     def _remove_drift(self, t: float, which: ti.types.ndarray()):
         """Replicas with which[r] = 1: every particle moved to t, the mean velocity's
-        drift from ``v_drift`` subtracted (serial sum) and all events re-predicted."""
+        drift from ``v_drift`` subtracted (serial sum) and every prediction pending again."""
         for slot in range(self.R * ti.static(self._pad)):  # see self._pad
             if slot % ti.static(self._pad) != 0:
                 continue
@@ -574,6 +581,7 @@ class EDMD:
             if which[r] == 0:
                 continue
             sampling.remove_drift(self.st, r, t)
+            self.predicted[r] = 0  # every event predicted again, by the next event loop (or _predict_pending)
 
     @ti.kernel
     def _snapshot(self, t: float, pos: ti.types.ndarray(ndim=3), vel: ti.types.ndarray(ndim=3),
@@ -705,7 +713,7 @@ class EDMD:
                 for t in np.unique(at[drifted]):  # the removal of EDMD.sample: shift, then every event re-predicted
                     which = (drifted & (at == t)).astype(np.int32)
                     self._remove_drift(float(t), which)
-                    self._predict_again(which)
+                    self._predict_pending(which)
                 removed += int(drifted.sum())
                 self._mark_drift_removed(drifted.astype(np.int32))
                 unfinished = self._advance_samples(times, times.size, 0, chunk, tol, block.upos, block.uslot,
@@ -857,7 +865,7 @@ class EDMD:
         if not which.any():
             return False
         self._remove_drift(float(t), which)
-        self._predict_again(which)  # then all events re-predicted
+        self._predict_pending(which)  # then all events re-predicted
         self.stats.drift_removals += int(which.sum())
         return True
 

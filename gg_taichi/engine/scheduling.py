@@ -73,14 +73,3 @@ def heap_update(st: ti.template(), r, i, n):
         sift_up(st, r, k)
     else:
         sift_down(st, r, k, n)
-
-
-@ti.func
-def heap_build(st: ti.template(), r, n):
-    """Floyd's O(n) heapify of particles 0..n-1."""
-    for s in range(n):
-        place(st, r, s, s, st.ev_t[r, s])
-    k = n // 2 - 1
-    while k >= 0:
-        sift_down(st, r, k, n)
-        k -= 1

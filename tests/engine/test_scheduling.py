@@ -2,7 +2,9 @@
 (event time, particle index).
 
 The engine's tests see the heap only through the event order; here it is checked directly.
-After Floyd's build and after every one of many key changes (later, earlier, equal, and keys
+After the rebuild's build (an identity heap keyed INF, then each particle's first key in index
+order, one update each, as the event loops make a rebuild's predictions) and after every one of
+many key changes (later, earlier, equal, and keys
 drawn from a few values so that ties are common), every node must hold its particle's key,
 ``hpos`` must invert ``heap``, and every parent must come before its children in the
 lexicographic order, so the root is the earliest event with ties going to the lower index.
@@ -12,7 +14,8 @@ import numpy as np
 import pytest
 
 from gg_taichi.backend import ti
-from gg_taichi.engine import scheduling
+from gg_taichi.engine import Box, pool, restitution_law, scheduling
+from gg_taichi.engine.prediction import INF
 
 
 @ti.data_oriented
@@ -29,9 +32,12 @@ class _Heap:
     @ti.kernel
     def build(self, keys: ti.types.ndarray()):
         for _ in range(1):
-            for i in range(self.n):
+            for i in range(self.n):  # the rebuild's identity heap
+                scheduling.place(self, 0, i, i, INF)
+                self.ev_t[0, i] = INF
+            for i in range(self.n):  # then the first predictions, in index order
                 self.ev_t[0, i] = keys[i]
-            scheduling.heap_build(self, 0, ti.static(self.n))
+                scheduling.heap_update(self, 0, i, ti.static(self.n))
 
     @ti.kernel
     def update(self, who: ti.types.ndarray(), keys: ti.types.ndarray(), roots: ti.types.ndarray()):
@@ -45,15 +51,21 @@ class _Heap:
     def check(self):
         heap, heap_t = self.heap.to_numpy()[0], self.heap_t.to_numpy()[0]
         hpos, ev_t = self.hpos.to_numpy()[0], self.ev_t.to_numpy()[0]
-        n = self.n
-        assert np.array_equal(np.sort(heap), np.arange(n)), "heap is not a permutation"
-        assert np.array_equal(hpos[heap], np.arange(n)), "hpos does not invert heap"
-        assert np.array_equal(heap_t, ev_t[heap]), "a node does not hold its particle's key"
-        k = np.arange(1, n)
-        p = (k - 1) // 2
-        before = (heap_t[p] < heap_t[k]) | ((heap_t[p] == heap_t[k]) & (heap[p] < heap[k]))
-        assert before.all(), f"heap order broken at nodes {k[~before][:5]}"
+        _check_heap(heap, heap_t, hpos, ev_t)
         return heap, ev_t
+
+
+def _check_heap(heap, heap_t, hpos, ev_t):
+    """One replica's heap: a permutation that ``hpos`` inverts, each node its particle's key, each parent
+    before its children in the (time, index) order."""
+    n = len(heap)
+    assert np.array_equal(np.sort(heap), np.arange(n)), "heap is not a permutation"
+    assert np.array_equal(hpos[heap], np.arange(n)), "hpos does not invert heap"
+    assert np.array_equal(heap_t, ev_t[heap]), "a node does not hold its particle's key"
+    k = np.arange(1, n)
+    p = (k - 1) // 2
+    before = (heap_t[p] < heap_t[k]) | ((heap_t[p] == heap_t[k]) & (heap[p] < heap[k]))
+    assert before.all(), f"heap order broken at nodes {k[~before][:5]}"
 
 
 def _earliest(ev_t):
@@ -100,3 +112,26 @@ def test_pops_come_out_sorted():
         popped.append(top)
         h.update(np.array([top], np.int32), np.array([1e300]), np.empty(1, np.int32))
     assert popped == list(np.lexsort((np.arange(n), keys)))
+
+
+def test_an_engines_heap_is_whole_once_the_rebuilds_predictions_are_made():
+    """A rebuild leaves every prediction pending (an identity heap keyed INF); the event loop makes them, in
+    index order, before its first event. They are not events: none is counted and no time passes; then every
+    replica's heap holds each particle's predicted time, its root the earliest. (Where the backend caps an
+    invocation's loop iterations the host has made them already.)"""
+    n, replicas = 200, 2
+    eng = pool.edmd(Box(n, 20.0), restitution_law("constant", value=0.8), replicas=replicas)
+    eng.initialize(1.0, "random", 3)
+    pending = eng.info.loop_limit is None
+    assert (eng.predicted.to_numpy() == (0 if pending else n)).all()
+    assert (eng.st.ev_t.to_numpy() == INF).all() == pending
+    eng.advance(0.0)
+    assert (eng.predicted.to_numpy() == n).all()
+    assert (eng.popped.to_numpy() == 0).all()
+    assert (eng.st.n_coll.to_numpy() == 0).all() and (eng.st.n_cross.to_numpy() == 0).all()
+    assert (eng.st.t_now.to_numpy() == 0.0).all()
+    heap, heap_t, hpos, ev_t = (getattr(eng.st, f).to_numpy() for f in ("heap", "heap_t", "hpos", "ev_t"))
+    assert (ev_t > 0).all() and (ev_t < INF).all()  # every particle has an event ahead
+    for r in range(replicas):
+        _check_heap(heap[r], heap_t[r], hpos[r], ev_t[r])
+        assert heap[r, 0] == _earliest(ev_t[r])
