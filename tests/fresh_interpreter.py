@@ -11,6 +11,13 @@ import sys
 WITHOUT_TEARDOWN = "\nimport os as _os, sys as _sys\n_sys.stdout.flush()\n_sys.stderr.flush()\n_os._exit(0)\n"
 
 
+def ran(code: str, timeout: float = 300, env: dict | None = None) -> subprocess.CompletedProcess:
+    """``code`` run in a new interpreter that started Taichi, ending by :data:`WITHOUT_TEARDOWN`: its output as
+    text; a non-zero exit raises ``CalledProcessError`` (the test fails)."""
+    return subprocess.run([sys.executable, "-c", code + WITHOUT_TEARDOWN], capture_output=True, text=True,
+                          check=True, timeout=timeout, env=env)
+
+
 def exit_without_teardown() -> None:
     """:data:`WITHOUT_TEARDOWN` for a script of the tests' own (``backend_checks.py``): exit 0 now, streams flushed."""
     sys.stdout.flush()

@@ -1,12 +1,10 @@
 """The backend module: one init, clear errors, no init at import."""
 
 import os
-import subprocess
-import sys
 
 import pytest
 
-from fresh_interpreter import WITHOUT_TEARDOWN
+from fresh_interpreter import ran
 from gg_taichi import backend
 
 
@@ -14,7 +12,7 @@ def test_import_starts_nothing():
     code = ("import gg_taichi, gg_taichi.engine, gg_taichi.backend as b; "
             "import taichi.lang.impl as impl; "
             "assert b.current() is None; assert not impl.get_runtime().prog, 'taichi started'")
-    subprocess.run([sys.executable, "-c", code + WITHOUT_TEARDOWN], check=True, timeout=300)
+    ran(code)
 
 
 def test_current_backend_is_cpu_f64():
@@ -37,8 +35,7 @@ def test_unavailable_gpu_is_a_clear_error():
     code = ("from gg_taichi import backend\n"
             "try:\n    backend.init('cuda')\nexcept backend.BackendError as e:\n    print('ERR', e)\n"
             "else:\n    print('OK', backend.current().arch)\n")
-    out = subprocess.run([sys.executable, "-c", code + WITHOUT_TEARDOWN],
-                         capture_output=True, text=True, check=True, timeout=300).stdout
+    out = ran(code).stdout
     assert ("ERR backend.arch: cuda is not available" in out) or ("OK cuda" in out)
 
 
@@ -49,8 +46,7 @@ def test_an_absent_gpu_driver_starts_no_taichi_program():
             "if is_arch_supported(ti.cuda):\n    print('present')\nelse:\n"
             "    try:\n        backend.init('cuda')\n    except backend.BackendError:\n"
             "        print('started' if ti.lang.impl.get_runtime().prog is not None else 'none')\n")
-    out = subprocess.run([sys.executable, "-c", code + WITHOUT_TEARDOWN], capture_output=True, text=True, check=True,
-                         timeout=300).stdout.split()
+    out = ran(code).stdout.split()
     if out[-1] == "present":
         pytest.skip("this machine has a CUDA driver")
     assert out[-1] == "none", out
@@ -58,8 +54,7 @@ def test_an_absent_gpu_driver_starts_no_taichi_program():
 
 def test_auto_falls_back_to_cpu_without_gpu():
     code = "from gg_taichi import backend; print(backend.init('auto').arch)"
-    out = subprocess.run([sys.executable, "-c", code + WITHOUT_TEARDOWN],
-                         capture_output=True, text=True, check=True, timeout=300).stdout
+    out = ran(code).stdout
     assert out.strip().splitlines()[-1] in ("cpu", "cuda", "vulkan", "metal")
 
 
@@ -81,8 +76,7 @@ d -= 23.4 * np.round(d / 23.4)
 r = np.sqrt((d**2).sum(-1)) + np.eye(len(x)) * 99
 print("RESULT", eng.st.pos.dtype, int(s.n_collisions.min()), float(r.min()))
 """
-    out = subprocess.run([sys.executable, "-c", code + WITHOUT_TEARDOWN],
-                         capture_output=True, text=True, check=True, timeout=300).stdout
+    out = ran(code).stdout
     line = [l for l in out.splitlines() if l.startswith("RESULT")][0].split()
     assert line[1] == "f32"
     assert int(line[2]) > 500
@@ -96,8 +90,7 @@ def test_auto_falls_back_past_a_gpu_that_cannot_run_the_engine():
     code = ("from gg_taichi import backend\n"
             "def probe():\n    raise RuntimeError('no kernel for you')\n"
             "print('ARCH', backend.init('auto', 'f32', probe=probe).arch)\n")
-    out = subprocess.run([sys.executable, "-c", code + WITHOUT_TEARDOWN],
-                         capture_output=True, text=True, check=True, timeout=300)
+    out = ran(code)
     assert out.stdout.strip().splitlines()[-1] == "ARCH cpu"
     gpu_lines = [l for l in out.stderr.splitlines() if "cannot run the engine's kernels" in l]
     assert all("(no kernel for you); trying the next backend" in l for l in gpu_lines)
@@ -106,8 +99,7 @@ def test_auto_falls_back_past_a_gpu_that_cannot_run_the_engine():
             "def probe():\n    raise RuntimeError('no kernel for you')\n"
             "try:\n    backend.init('vulkan', 'f32', probe=probe)\n"
             "except backend.BackendError as e:\n    print('ERR', e)\n")
-    out = subprocess.run([sys.executable, "-c", code + WITHOUT_TEARDOWN],
-                         capture_output=True, text=True, check=True, timeout=300).stdout
+    out = ran(code).stdout
     last = out.strip().splitlines()[-1]
     assert last.startswith("ERR backend.arch: vulkan"), last
     assert ("cannot run the engine's kernels (no kernel for you)" in last) or ("not available" in last)
@@ -162,9 +154,7 @@ def test_the_cpu_compiles_without_taichis_cfg_pass_unless_the_environment_asks()
     code = ("from gg_taichi import backend; backend.init('cpu'); "
             "print(backend.ti.lang.impl.current_cfg().cfg_optimization)")
     for env_value, want in (("1", "True"), ("0", "False"), ("", "False")):
-        out = subprocess.run([sys.executable, "-c", code + WITHOUT_TEARDOWN],
-                             capture_output=True, text=True, check=True, timeout=300,
-                             env=dict(os.environ, TI_CFG_OPTIMIZATION=env_value)).stdout.split()
+        out = ran(code, env=dict(os.environ, TI_CFG_OPTIMIZATION=env_value)).stdout.split()
         assert out[-1] == want, (env_value, out)
 
 
@@ -177,6 +167,5 @@ def test_the_suite_compiles_into_its_own_offline_cache():
     assert ti.lang.impl.current_cfg().offline_cache_file_path == os.environ["TI_OFFLINE_CACHE_FILE_PATH"]
     assert conftest.SUITE_CACHE.endswith(os.path.join("gg_taichi", "test-ticache"))
     code = "import os; print(os.environ['TI_OFFLINE_CACHE_FILE_PATH'])"
-    out = subprocess.run([sys.executable, "-c", code + WITHOUT_TEARDOWN],
-                         capture_output=True, text=True, check=True, timeout=60).stdout
+    out = ran(code, timeout=60).stdout
     assert out.split() == [os.environ["TI_OFFLINE_CACHE_FILE_PATH"]]
