@@ -249,6 +249,7 @@ def _measure_sampling(repeats: int, cell_factor: float) -> dict:
         eng.advance(float(grid[-1]))
         bare = time.perf_counter() - w0
         eng.initialize(1.0, "random", seed=1 + rep)
+        eng.advance(0.0)  # the rebuild's predictions, untimed, as for the bare loop above
         rows = rows if rep else SampleBlock.uniform_rows(replicas, 256, n, np.float64)  # one device field, reused
         blocks = [SampleBlock.allocate(replicas, n, np.arange(min(256, samples - k0)), -np.ones(min(256, samples - k0)),
                                        np.float64, upos=rows) for k0 in range(0, samples, 256)]
@@ -303,6 +304,7 @@ def _measure(name: str, repeats: int, cell_factor: float) -> dict:
         coll = cross = sub = 0
         while wall < MIN_WALL_S:
             eng.initialize(1.0, "random", seed=1 + rep + 1000 * sub)
+            eng.advance(0.0)  # the rebuild's predictions (the event loop makes them), untimed: set-up
             s0 = eng.snapshot(0.0)
             w0, c0 = time.perf_counter(), time.process_time()
             eng.advance(span)

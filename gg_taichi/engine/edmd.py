@@ -710,7 +710,7 @@ class EDMD:
                 if not drifted.any():
                     break
                 at = times[self.next_sample.to_numpy()]
-                for t in np.unique(at[drifted]):  # the removal of EDMD.sample: shift, then every event re-predicted
+                for t in np.unique(at[drifted]):  # the removal of EDMD.sample: shift, every prediction pending
                     which = (drifted & (at == t)).astype(np.int32)
                     self._remove_drift(float(t), which)
                     self._predict_pending(which)
@@ -860,12 +860,12 @@ class EDMD:
     def _drifted(self, t: float, moments: np.ndarray) -> bool:
         """Remove the round-off drift of the mean velocity where it exceeds the tolerance
         (:mod:`.sampling` says why), from the velocity moments of the snapshot at t; True
-        when a replica was shifted (its events are re-predicted)."""
+        when a replica was shifted (every prediction of it pending again)."""
         which = sampling.drifted_replicas(moments, self._v_drift, self._N, self.momentum_tolerance)
         if not which.any():
             return False
         self._remove_drift(float(t), which)
-        self._predict_pending(which)  # then all events re-predicted
+        self._predict_pending(which)  # a capped backend's; elsewhere the next event loop predicts them
         self.stats.drift_removals += int(which.sum())
         return True
 

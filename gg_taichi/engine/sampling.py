@@ -76,7 +76,7 @@ def velocity_sums(st: ti.template(), r, mean):
 @ti.func
 def remove_drift(st: ti.template(), r, t):
     """Replica r: every particle moved to t and the mean velocity's drift from ``v_drift``
-    subtracted (serial sum); the caller re-predicts every event."""
+    subtracted (serial sum); the caller leaves every prediction pending (``EDMD.predicted`` = 0)."""
     sv, _sv2 = velocity_sums(st, r, ti.Vector([0.0, 0.0, 0.0], dt=st.fp))
     drift = sv / st.N - st.v_drift[r]
     st.t_now[r] = t

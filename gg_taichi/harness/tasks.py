@@ -373,7 +373,8 @@ def run_task(spec_yaml: str, start: int, count: int, arch: str | None = None,
                     keep_uniform)
     c0 = time.perf_counter()  # compile (or load from the offline cache) outside the timed part
     first = next(rec.blocks())[2]
-    eng.advance_samples(rec.grid[:0], first)  # no sample time: no event changes
+    eng.advance_samples(rec.grid[:0], first)  # no sample time: no event changes (nor the rebuild's predictions:
+    # the first block makes them, in the event loop's time)
     rec.compile(first)
     eng.stats.wall_s = 0.0
     incomplete = None

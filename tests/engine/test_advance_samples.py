@@ -128,3 +128,29 @@ def test_a_time_after_the_last_event_but_before_the_last_stop_is_sampled_as_a_fr
     e.advance_samples(np.array([6.0]), blk)
     (late,) = list(e.sample([7.0]))
     assert late.time == 7.0
+
+
+@pytest.mark.slow
+def test_a_capped_backends_launches_give_the_bits_of_one_launch(monkeypatch):
+    """Where a backend caps an invocation's loop iterations (lavapipe), placement, the rebuild's predictions
+    (the host's ranges, ``_predict_range``) and the events go in small launches, and a block is sampled a launch
+    per sample: the CPU with that cap, and the CPU without it, give the same bits (drift removals included)."""
+    import dataclasses
+
+    from gg_taichi.engine import EDMD
+
+    info = backend.init("cpu", "f64")
+    times = np.concatenate([[0.0], np.geomspace(0.5, 1e12, 30)])
+    ref, removed, _ = _compare(lambda: _engine(200, 20.0, 0.5, 2, 3), times, np.zeros(times.size, bool),
+                               np.ones(times.size, bool), size=16)
+    monkeypatch.setattr(backend, "ensure", lambda *a, **k: dataclasses.replace(info, loop_limit=65535))
+    capped = EDMD(Box(200, 20.0), restitution_law("constant", value=0.5), replicas=2)
+    capped.initialize(1.0, "random", 3)
+    assert (capped.predicted.to_numpy() == 200).all()  # the host predicted, in ranges
+    assert capped._predict_chunk < 200 and capped._event_chunk < 100
+    blk = SampleBlock.allocate(2, 200, -np.ones(times.size), np.arange(times.size), np.float64)
+    assert capped.advance_samples(times, blk) == removed > 0
+    assert capped.stats.calls > 10 * times.size
+    for k, s in enumerate(ref):
+        assert np.array_equal(blk.lpos[:, k], s.position) and np.array_equal(blk.lvel[:, k], s.velocity), k
+        assert np.array_equal(blk.lcounts[:, k, 0], s.n_collisions), k

@@ -1,7 +1,7 @@
 """The earliest-event reduction (gg_taichi/engine/scheduling.py): a binary min-heap keyed by
 (event time, particle index).
 
-The engine's tests see the heap only through the event order; here it is checked directly.
+The other engine tests see the heap only through the event order; here it is checked directly.
 After the rebuild's build (an identity heap keyed INF, then each particle's first key in index
 order, one update each, as the event loops make a rebuild's predictions) and after every one of
 many key changes (later, earlier, equal, and keys
@@ -124,7 +124,7 @@ def test_an_engines_heap_is_whole_once_the_rebuilds_predictions_are_made():
     eng.initialize(1.0, "random", 3)
     pending = eng.info.loop_limit is None
     assert (eng.predicted.to_numpy() == (0 if pending else n)).all()
-    assert (eng.st.ev_t.to_numpy() == INF).all() == pending
+    assert (eng.st.ev_t.to_numpy() >= INF).all() == pending  # f32 holds INF as inf
     eng.advance(0.0)
     assert (eng.predicted.to_numpy() == n).all()
     assert (eng.popped.to_numpy() == 0).all()
@@ -135,3 +135,29 @@ def test_an_engines_heap_is_whole_once_the_rebuilds_predictions_are_made():
     for r in range(replicas):
         _check_heap(heap[r], heap_t[r], hpos[r], ev_t[r])
         assert heap[r, 0] == _earliest(ev_t[r])
+
+
+def test_a_drift_removal_leaves_its_replicas_predictions_pending_and_the_next_loop_makes_them():
+    """A replica whose round-off drift is removed at a sample (deep cooling: the drift grows against the thermal
+    speed) has every prediction pending again; the next event loop makes them before any event, and its heap is
+    whole again. (Where the backend caps an invocation's loop iterations the host has made them already.)"""
+    n, replicas = 200, 2
+    eng = pool.edmd(Box(n, 20.0), restitution_law("constant", value=0.5), replicas=replicas)
+    eng.initialize(1.0, "random", 3)
+    for s in eng.sample(np.concatenate([[0.0], np.geomspace(1.0, 1e18, 60)])):
+        if eng.stats.drift_removals:
+            break
+    assert eng.stats.drift_removals > 0
+    predicted = eng.predicted.to_numpy()
+    if eng.info.loop_limit is None:
+        assert sorted(predicted) == [0] * eng.stats.drift_removals + [n] * (replicas - eng.stats.drift_removals)
+    else:
+        assert (predicted == n).all()
+    events = eng.st.n_coll.to_numpy() + eng.st.n_cross.to_numpy()
+    eng.advance(s.time)
+    assert (eng.predicted.to_numpy() == n).all()
+    assert np.array_equal(eng.st.n_coll.to_numpy() + eng.st.n_cross.to_numpy(), events)  # no event at s.time
+    heap, heap_t, hpos, ev_t = (getattr(eng.st, f).to_numpy() for f in ("heap", "heap_t", "hpos", "ev_t"))
+    assert (ev_t > s.time).all()
+    for r in range(replicas):
+        _check_heap(heap[r], heap_t[r], hpos[r], ev_t[r])
