@@ -67,6 +67,9 @@ SBM_SIDE_BY_SIDE = ("sbm-exact-vs-numpy-1e6", 1_000_000)
 #: steps per timed SBM repetition (10^6 walkers: >= 0.3 s even at 10^8 particle-steps/s)
 SBM_STEPS = 30
 
+#: warm kernel compiles timed (children on the offline cache the cold one filled), the median reported
+WARM_COMPILES = 3
+
 #: the start-up case: a tiny run whose physics takes milliseconds (the paper's scene, N = 1000,
 #: L = 40, eps = 0.8, to t = 10 with 5 log samples, one replica, no trajectories)
 STARTUP_CASE = "startup"
@@ -356,9 +359,12 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
     card_start = card_speed(card_rounds)
     results = []
     with tempfile.TemporaryDirectory(prefix="gg-taichi-cache-") as cache:
-        # compile time: cold (empty offline cache) then warm, same kernels
+        # compile time: cold (empty offline cache) then warm, same kernels; warm as a median of up to
+        # WARM_COMPILES children (one child's figure moves with the card's minute)
         cold = _child("paper-eps0.8", 1, cell_factor, cache)
-        warm = _child("paper-eps0.8", 1, cell_factor, cache)
+        warm_s = [_child("paper-eps0.8", 1, cell_factor, cache)["compile_s"]
+                  for _ in range(max(1, min(WARM_COMPILES, repeats)))]
+        warm = dict(compile_s=statistics.median(warm_s))
         for name in cases:
             results.append(_child(name, repeats, cell_factor, cache))
         side = None
@@ -378,18 +384,24 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
         r["compile_warm_s"] = warm["compile_s"]
     doc = dict(host=platform.node(), machine=platform.machine(), cpu_model=cpu_model(), cpus=os.cpu_count(),
                python=platform.python_version(), date=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-               compile_cold_s=cold["compile_s"], compile_warm_s=warm["compile_s"],
+               compile_cold_s=cold["compile_s"], compile_warm_s=warm["compile_s"], compile_warm_runs_s=warm_s,
                repeats=repeats, results=results, sbm=sbm, sbm_side_by_side=side, sampling=sampling,
                startup=startup, report=report, card_speed=card)
     atomic_write(out_path, json.dumps(doc, indent=2))
     return doc
 
 
+def _spread(runs) -> str:
+    """' (median of k: min-max)' for a figure measured k > 1 times, else nothing."""
+    return f" (median of {len(runs)}: {min(runs):.2f}-{max(runs):.2f})" if runs and len(runs) > 1 else ""
+
+
 def table(doc: dict) -> str:
     lines = [f"gg_taichi EDMD benchmark on {doc['host']} ({doc.get('cpu_model', 'CPU')}, {doc['cpus']} CPUs), medians of "
              f"{doc['repeats']} runs (min-max), f64, CPU",
              f"kernel compile: cold {doc['compile_cold_s']:.2f} s, warm (offline cache) "
-             f"{doc['compile_warm_s']:.2f} s (includes initial placement and first prediction)",
+             f"{doc['compile_warm_s']:.2f} s{_spread(doc.get('compile_warm_runs_s'))} "
+             "(includes initial placement and first prediction)",
              "",
              f"{'case':22} {'N':>8} {'R':>3} {'thr':>3} {'coll/s':>10} {'(min-max)':>21} "
              f"{'events/s':>10} {'cross/coll':>10} {'ns/coll':>8} {'B/part':>7} {'coll/cpu-s':>10}"]

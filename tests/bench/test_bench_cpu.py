@@ -42,6 +42,7 @@ def test_bench_json_table_and_counts_agree_with_kinetic_theory(tmp_path):
         assert r[key] > 0, key
     assert r["collisions_per_s_min"] <= r["collisions_per_s"] <= r["collisions_per_s_max"]
     assert r["bytes_per_particle"] < 200  # issue 8: <= 200 B per particle
+    assert doc["compile_warm_runs_s"] == [doc["compile_warm_s"]]  # one repeat: one warm compile
 
     # elastic gas at T = 1: each sub-run spans time for 5e5 collisions at the Enskog
     # rate, N/2 per tau_c, and a particle crosses cell faces at 3 <|v_x|> / w
@@ -187,3 +188,12 @@ def test_numpy_baseline_is_the_same_update():
     v2, r2 = (v**2).mean(-1), (x**2).sum(-1)
     assert abs(v2.mean() - sbm_velocity_variance(100.0, 25.0, 2.0, 2.0)) < 4 * v2.std() / np.sqrt(M)
     assert abs(r2.mean() - sbm_msd(100.0, 25.0, 2.0, 2.0)) < 4 * r2.std() / np.sqrt(M)
+
+
+def test_the_warm_compile_is_a_median_and_its_table_line_says_of_how_many():
+    doc = dict(host="h", cpus=2, cpu_model="c", repeats=5, compile_cold_s=3.0, compile_warm_s=0.9,
+               compile_warm_runs_s=[1.4, 0.9, 0.8], results=[])
+    assert "warm (offline cache) 0.90 s (median of 3: 0.80-1.40) (includes" in bench.table(doc)
+    doc.update(compile_warm_runs_s=[0.9])
+    assert "warm (offline cache) 0.90 s (includes" in bench.table(doc)
+    assert bench.WARM_COMPILES == 3
