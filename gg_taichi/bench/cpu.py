@@ -364,7 +364,7 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
         cold = _child("paper-eps0.8", 1, cell_factor, cache)
         warm_s = [_child("paper-eps0.8", 1, cell_factor, cache)["compile_s"]
                   for _ in range(max(1, min(WARM_COMPILES, repeats)))]
-        warm = dict(compile_s=statistics.median(warm_s))
+        warm_median = statistics.median(warm_s)
         for name in cases:
             results.append(_child(name, repeats, cell_factor, cache))
         side = None
@@ -381,10 +381,10 @@ def run(cases, repeats: int, cell_factor: float, out_path: Path, sbm: bool = Tru
                 loop=CARD_SPEED_LOOP)
     for r in results:  # the report reads every figure from the results list
         r["compile_cold_s"] = cold["compile_s"]
-        r["compile_warm_s"] = warm["compile_s"]
+        r["compile_warm_s"] = warm_median
     doc = dict(host=platform.node(), machine=platform.machine(), cpu_model=cpu_model(), cpus=os.cpu_count(),
                python=platform.python_version(), date=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-               compile_cold_s=cold["compile_s"], compile_warm_s=warm["compile_s"], compile_warm_runs_s=warm_s,
+               compile_cold_s=cold["compile_s"], compile_warm_s=warm_median, compile_warm_runs_s=warm_s,
                repeats=repeats, results=results, sbm=sbm, sbm_side_by_side=side, sampling=sampling,
                startup=startup, report=report, card_speed=card)
     atomic_write(out_path, json.dumps(doc, indent=2))
