@@ -68,6 +68,14 @@ def _check_heap(heap, heap_t, hpos, ev_t):
     assert before.all(), f"heap order broken at nodes {k[~before][:5]}"
 
 
+def _engine_heaps(eng):
+    """Every replica's heap of an engine checked (:func:`_check_heap`); its (R, N) predicted event times."""
+    heap, heap_t, hpos, ev_t = (getattr(eng.st, f).to_numpy() for f in ("heap", "heap_t", "hpos", "ev_t"))
+    for r in range(eng.R):
+        _check_heap(heap[r], heap_t[r], hpos[r], ev_t[r])
+    return heap, ev_t
+
+
 def _earliest(ev_t):
     """Index of the earliest key, the lowest index among equal ones."""
     return int(np.lexsort((np.arange(len(ev_t)), ev_t))[0])
@@ -130,11 +138,9 @@ def test_an_engines_heap_is_whole_once_the_rebuilds_predictions_are_made():
     assert (eng.popped.to_numpy() == 0).all()
     assert (eng.st.n_coll.to_numpy() == 0).all() and (eng.st.n_cross.to_numpy() == 0).all()
     assert (eng.st.t_now.to_numpy() == 0.0).all()
-    heap, heap_t, hpos, ev_t = (getattr(eng.st, f).to_numpy() for f in ("heap", "heap_t", "hpos", "ev_t"))
+    heap, ev_t = _engine_heaps(eng)
     assert (ev_t > 0).all() and (ev_t < INF).all()  # every particle has an event ahead
-    for r in range(replicas):
-        _check_heap(heap[r], heap_t[r], hpos[r], ev_t[r])
-        assert heap[r, 0] == _earliest(ev_t[r])
+    assert [heap[r, 0] for r in range(replicas)] == [_earliest(ev_t[r]) for r in range(replicas)]
 
 
 def test_a_drift_removal_leaves_its_replicas_predictions_pending_and_the_next_loop_makes_them():
@@ -157,7 +163,5 @@ def test_a_drift_removal_leaves_its_replicas_predictions_pending_and_the_next_lo
     eng.advance(s.time)
     assert (eng.predicted.to_numpy() == n).all()
     assert np.array_equal(eng.st.n_coll.to_numpy() + eng.st.n_cross.to_numpy(), events)  # no event at s.time
-    heap, heap_t, hpos, ev_t = (getattr(eng.st, f).to_numpy() for f in ("heap", "heap_t", "hpos", "ev_t"))
+    _, ev_t = _engine_heaps(eng)
     assert (ev_t > s.time).all()
-    for r in range(replicas):
-        _check_heap(heap[r], heap_t[r], hpos[r], ev_t[r])
