@@ -1,8 +1,9 @@
 # Hard case: inelastic collapse.  eps = 0.2 from a dense random start (phi = 0.30),
 # no regularisation.  Stresses: collision counts that diverge in finite time.
 # Invariants: no overlap, zero momentum at every sample taken.
-# Expected outcome (measured): the engine detects the collapse at t ~ 3.2 (simulated
-# time stalls while events run), stops with exit 3 and a one-line message naming
+# Expected outcome (measured): the engine detects the collapse at t ~ 2-3 (simulated
+# time stalls while events run; round-off picks the instant: 3.2 on an Intel Xeon,
+# 1.8 on an AMD EPYC), stops with exit 3 and a one-line message naming
 # restitution.tc / restitution.v_star, and keeps every sample so far in a dataset
 # marked complete = false.
 name: collapse-eps0.2

@@ -709,7 +709,8 @@ class EDMD:
                 drifted = self.drift_state.to_numpy() == 1  # replicas stopped at a sample to have drift removed
                 if not drifted.any():
                     break
-                at = times[self.next_sample.to_numpy()]
+                at = np.full(self.R, np.nan)  # a finished replica's next sample is past the block's end
+                at[drifted] = times[self.next_sample.to_numpy()[drifted]]
                 for t in np.unique(at[drifted]):  # the removal of EDMD.sample: shift, every prediction pending
                     which = (drifted & (at == t)).astype(np.int32)
                     self._remove_drift(float(t), which)

@@ -154,3 +154,22 @@ def test_a_capped_backends_launches_give_the_bits_of_one_launch(monkeypatch):
     for k, s in enumerate(ref):
         assert np.array_equal(blk.lpos[:, k], s.position) and np.array_equal(blk.lvel[:, k], s.velocity), k
         assert np.array_equal(blk.lcounts[:, k, 0], s.n_collisions), k
+
+
+def test_a_replica_stopped_for_its_drift_while_another_has_finished_the_block():
+    """Replica 0, at rest (no events), reaches the block's end in the launch in which replica 1 stops at a sample
+    to have its drift removed (a tolerance of 1e-300: its round-off is drift). The finished replica's next sample
+    is past the block's end: the host once read the times there (an IndexError in deep-cooling, R = 8, on one
+    card). Same bits and removals as a launch per sample."""
+    backend.init("cpu", "f64")
+
+    def make():
+        e = pool.edmd(Box(100, 16.0), restitution_law("constant", value=0.8), replicas=2, momentum_tolerance=1e-300)
+        s = _engine(100, 16.0, 0.8, 1, 4).snapshot(0.0)
+        e.set_state(np.repeat(s.position, 2, axis=0), np.stack([np.zeros_like(s.velocity[0]), s.velocity[0]]))
+        return e
+
+    grid = np.linspace(0.0, 20.0, 21)
+    ref, removed, eng = _compare(make, grid, np.zeros(grid.size, bool), np.ones(grid.size, bool), size=grid.size)
+    assert ref[-1].n_collisions[0] == 0 < ref[-1].n_collisions[1]
+    assert eng.stats.drift_removals == removed > 0

@@ -149,12 +149,14 @@ def test_collapse_detected_by_the_event_rate_bound():
 
 def test_a_collapse_at_one_instant_names_the_events_that_ran_there():
     # the bound of the hard-case spec (1e4): the gas's rate stays below it until a chunk of events runs at
-    # one instant, mostly touching pairs found receding; the message counts those events (it once read "0")
+    # one instant; the message counts those events (it once read "0") and the collisions or crossings among
+    # them. Which they are is round-off's: mostly touching pairs found receding on an Intel Xeon, all
+    # collisions on an AMD EPYC
     with pytest.raises(CollapseError) as stop:
         collapse_run(max_event_rate=1e4)
     ran = re.search(r"(\d+) events ran without time advancing at t = \S+ \((\d+) of them", str(stop.value))
     assert ran, str(stop.value)
-    assert int(ran.group(1)) == max(100_000, 200 * DENSE.n_particles) > int(ran.group(2)), str(stop.value)
+    assert int(ran.group(1)) == max(100_000, 200 * DENSE.n_particles) >= int(ran.group(2)), str(stop.value)
 
 
 @pytest.mark.parametrize("reg", [Regularization(tc=1e-5), Regularization(v_star=1e-4)], ids=["tc", "v_star"])

@@ -47,9 +47,12 @@ def _windows(box, law, n_windows, seed, window=WINDOW, temperature=1.0):
     for w in range(n_windows):
         s = eng.snapshot(t)
         pos, vel = s.position[0], s.velocity[0]
-        # velocities agree to round-off amplified by <= 100 chaotic collisions:
-        # measured worst case 1.2e-9 v_th (grazing impacts), so 1e-8 v_th
-        v_tol = 1e-8 * np.sqrt((vel**2).sum(-1).mean())
+        # velocities agree to round-off amplified by <= 100 chaotic collisions. The worst case is the problem's
+        # own conditioning, not either code's: a pair that collides again 3 collisions later (viscoelastic,
+        # window 43, on an AMD EPYC) differs by 1.5e-8 v_th, and the reference differs from itself by 0.9-1.5e-8
+        # v_th there when its start is moved by 1e-16 (relative); every other collision <= 2e-9. So 1e-7 v_th:
+        # a wrong law is ~1e-3 v_th off
+        v_tol = 1e-7 * np.sqrt((vel**2).sum(-1).mean())
         ref = next_collisions(pos, vel, box.box_length, box.radius, law, t, window)
         eng.set_state(pos[None], vel[None], t)  # the window starts from this state
         horizon = ref[-1][0]
