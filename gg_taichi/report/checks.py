@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from ..analysis import fit_haff, fit_log_law, fit_power_law, fit_tamsd_model, fit_velocity_decay, log_msd_slope
-from ..analysis.resampling import mean_sem, sigma_level, slope_jackknife, t_quantile
+from ..analysis.resampling import mean_sem, sigma_level, slope_jackknife, student_t_levels
 from ..theory import initial_diffusivity, msd_log_slope
 from ..theory import tamsd as theory_tamsd
 from .common import (
@@ -110,10 +110,16 @@ def check_haff_local(ds, spec, kp, hom) -> Check:
     # 5 % of tau0 (the acceptance), widened by the interval's own noise: the two-sided 3-sigma level
     # (p = 0.27 %) shared out over the intervals (Bonferroni), as a Student-t quantile with R - 1 degrees
     # of freedom since sigma is a jackknife estimate from R replicas
-    q = t_quantile(1 - 0.0027 / (2 * len(loc)), R - 1) if R >= 2 else 0.0
+    v, note = decide(lambda k: bool(np.all(dev <= np.hypot(0.05, k * err / fit["tau0"]))), R, n_tests=len(loc))
+    k_face, k_t = student_t_levels(R, 3.0, len(loc))
+    # the interval shown is the one the verdict turns on: inconclusive, the worst at face value (where it
+    # fails); else the worst at the Student-t level
+    if v == "inconclusive":
+        q, level = k_face, "normal"
+    else:
+        q, level = (k_t, "Student t") if R >= 2 else (0.0, "no spread from one replica")
     tol = np.hypot(0.05, q * err / fit["tau0"])
     worst = int(np.argmax(dev - tol))
-    v, note = decide(lambda k: bool(np.all(dev <= np.hypot(0.05, k * err / fit["tau0"]))), R, n_tests=len(loc))
     return Check(name, v, expected=fit["tau0"], measured=float(loc[worst]),
                  error=float(err[worst]), tolerance=float(tol[worst] * fit["tau0"]),
                  reason=with_note(f"tau0 from each pair of consecutive samples (dt / d sqrt(T0/T), Eq. 1) over t in "
@@ -121,7 +127,7 @@ def check_haff_local(ds, spec, kp, hom) -> Check:
                          f"{TT[:, -1].mean() / T0:.2g} T0) against tau0 = {fit['tau0']:.4g} fitted over "
                          f"[{fit.window[0]:.3g}, {fit.window[1]:.3g}] (theory {kp.tau0:.4g}); shown: the worst "
                          f"interval, t = {tt[worst]:.3g}; tolerance 5 % (+) {q:.3g} sigma of that interval (jackknife over {R} replicas; 3-sigma level "
-                         "Bonferroni-shared over the intervals, Student t)", note))
+                         f"Bonferroni-shared over the intervals, {level})", note))
 
 
 # ------------------------------------------------------------------ velocity correlations, log MSD

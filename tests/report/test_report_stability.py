@@ -77,6 +77,24 @@ def test_haff_local_tau0_passes_on_haff_and_fails_on_another_exponent():
     assert verdicts(ds)["haff-local-tau0"].verdict == "not applicable"
 
 
+@pytest.mark.parametrize("off, spread, want", [(0.0, 0.0, "pass"), (0.05, 0.005, "inconclusive"),
+                                               (0.05, 0.002, "fail")])
+def test_haff_local_tau0_shows_the_interval_its_verdict_turns_on(off, spread, want):
+    """One sample of a deep-cooling run off by ``off`` in every replica, and by +-``spread`` between them (the
+    jackknife's error). The interval shown, its tolerance and the level its reason names are the ones the verdict
+    turns on: within tolerance on a pass; outside it at face value on an inconclusive (it once showed the worst
+    interval at the Student-t level, within its tolerance, beside "fails at 4 sigma"); outside it at the
+    Student-t level on a fail."""
+    ds, kp = haff_dataset(tamsd=False, t_end=1e6)
+    k = ds.sizes["time"] - 10
+    ds["temperature"][:, k] *= (1 + off) * (1 + spread * np.array([1.0, -1.0, 1.0, -1.0]))
+    c = verdicts(ds)["haff-local-tau0"]
+    assert c.verdict == want, c
+    outside = abs(c.measured / c.expected - 1) > c.tolerance / c.expected
+    assert outside == (want != "pass"), c
+    assert ("normal)" in c.reason) == (want == "inconclusive"), c.reason
+
+
 
 # The real hard cases (experiments/hard-cases/*.yaml, run by the engine) are judged by these checks in
 # tests/test_hard_case_specs.py: every case must pass the checks it exists for (dense-lattice-0.45:
