@@ -321,6 +321,24 @@ def visco_crossover_lag(vp, t):
     return vp.tau_v0 * (t / vp.tau0) ** (5.0 / 6.0)
 
 
+def visco_aging_verdict(early, late, replicas) -> tuple[str, str]:
+    """(verdict, note) of ``tamsd-visco-aging`` from the (slope, error) of the early and late halves: the exponent
+    must fall (late < early, by more than the level), not below -1 (late >= -1 within the level), from above -1.
+
+    The two tests have opposite senses: a wider level makes the drift harder to resolve and the floor easier to
+    keep, so each is decided on its own (:func:`decide` asks one question at two levels): a test that fails
+    fails the check; else one that cannot decide leaves it inconclusive."""
+    drift_err = math.hypot(_finite(early[1]), _finite(late[1]))
+    if not early[0] > -1.0:
+        return "fail", ""
+    tests = [("the drift", decide(lambda k: late[0] < early[0] - k * drift_err, replicas)),
+             ("the floor at -1", decide(lambda k: late[0] >= -1.0 - k * _finite(late[1]), replicas))]
+    if any(v == "fail" for _, (v, _) in tests):
+        return "fail", ""
+    undecided = [f"{what}: {note.removeprefix('inconclusive: ')}" for what, (v, note) in tests if v == "inconclusive"]
+    return ("inconclusive", "inconclusive: " + "; ".join(undecided)) if undecided else ("pass", "")
+
+
 def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
     names = ("tamsd-visco-bounds", "tamsd-visco-aging")
     if vp is None:
@@ -372,10 +390,8 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
     half = len(idx) // 2
     early = slope_jackknife(lengths, per[:, :, j], np.isin(np.arange(len(lengths)), idx[:half + 1]))
     late = slope_jackknife(lengths, per[:, :, j], np.isin(np.arange(len(lengths)), idx[half:]))
-    drift_err = math.hypot(*(0.0 if not math.isfinite(x) else x for x in (early[1], late[1])))
     R = per.shape[0]
-    v, note = decide(lambda k: (late[0] < early[0] - k * drift_err and late[0] >= -1.0 - k * _finite(late[1])
-                                and early[0] > -1.0), R)
+    v, note = visco_aging_verdict(early, late, R)
     out.append(Check(names[1], v, expected=f"-1 <= late < early ({early[0]:.3f})", measured=late[0],
                      error=late[1], tolerance=hypot3(late[1], 0.0, R),
                      reason=with_note(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} (~ tau0): early half of t in "

@@ -39,6 +39,26 @@ def test_a_pure_one_over_t_has_no_drift_and_fails_visco_aging():
     assert v["tamsd-visco-aging"].verdict == "fail", v["tamsd-visco-aging"]
 
 
+@pytest.mark.parametrize("early, late, want", [
+    ((-0.83, 0.01), (-0.99, 0.01), "pass"),  # falls by 11 sigma of the difference, not below -1
+    ((-0.85, 0.01), (-0.86, 0.01), "fail"),  # no drift even at 3 sigma: a 1/t law
+    ((-0.85, 0.01), (-1.20, 0.01), "fail"),  # below -1 even at 9.2 sigma
+    ((-1.02, 0.01), (-1.10, 0.01), "fail"),  # starts below -1
+    ((-0.85, 0.01), (-0.90, 0.01), "inconclusive"),  # the drift: 3.5 sigma, resolved at 3 but not at 9.2
+    ((-0.92, 0.01), (-1.04, 0.01), "inconclusive"),  # each test undecided (it once read "fail")
+])
+def test_visco_aging_decides_its_two_tests_each_on_its_own(early, late, want):
+    """The drift must be resolved (harder at a wider level) and the late exponent kept above -1 (easier at a wider
+    level); with R = 4 the levels are 3 and 9.2 sigma. Each test is decided on its own, then combined."""
+    from gg_taichi.report.checks import visco_aging_verdict
+
+    v, note = visco_aging_verdict(early, late, 4)
+    assert v == want, note
+    assert (v == "inconclusive") == note.startswith("inconclusive: "), note
+    if early == (-0.92, 0.01):
+        assert "the drift: " in note and "the floor at -1: " in note, note
+
+
 def test_haff_exponent_in_a_viscoelastic_scene_fails_visco_cooling(visco):
     bad = visco.copy()
     bad["temperature"] = visco.temperature * 0 + (1 + visco.time / 25.0) ** -2.0
