@@ -280,13 +280,19 @@ def check_tamsd_full(ds, spec, kp, hom) -> Check:
     p = fit.params
     # the pulls' errors are the TAMSD's SE: over replicas when R >= 2 (Student t), else over particles
     R = ds.tamsd_replica.shape[0] if "tamsd_replica" in ds else None
-    v, note = decide(lambda k: pull.max() <= k, R)
-    return Check("tamsd-full-fit", v, expected="max |pull| <= 3",
-                 measured=float(pull.max()), tolerance=3.0,
+    # the 3-sigma level shared over the lags (Bonferroni), as haff-local-tau0 shares it over its intervals: the
+    # largest of ~20-50 pulls of a right curve passes 3 in 5-13 % of runs
+    v, note = decide(lambda k: pull.max() <= k, R, n_tests=pull.size)
+    k_face, k_t = student_t_levels(R, 3.0, pull.size)
+    k = k_face if v == "inconclusive" else k_t  # the level the verdict turns on
+    return Check("tamsd-full-fit", v, expected=f"max |pull| <= {k:.3g}",
+                 measured=float(pull.max()), tolerance=k,
                  reason=with_note(f"best fit of Eqs. S1-S3 to <delta^2(Delta)> at t = {t_len:.3g} (as Fig. S1): "
                          f"tau0 = {p['tau0']:.4g} +- {fit.error('tau0'):.2g}, tau_v = {p['tau_v0']:.4g} +- "
                          f"{fit.error('tau_v0'):.2g}, D0 = {p['D0']:.4g} +- {fit.error('D0'):.2g}, "
-                         f"chi2/dof {fit.chi2_red:.3g}; kinetic theory tau0 = {kp.tau0:.4g}", note))
+                         f"chi2/dof {fit.chi2_red:.3g}; kinetic theory tau0 = {kp.tau0:.4g}; the largest pull of "
+                         f"{pull.size} lags against the 3-sigma level shared over them ({k:.3g} sigma"
+                         + (", Student t" if k == k_t and R is not None and R >= 2 else "") + ")", note))
 
 
 # ------------------------------------------------------------------ viscoelastic

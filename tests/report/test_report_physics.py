@@ -59,6 +59,21 @@ def test_visco_aging_decides_its_two_tests_each_on_its_own(early, late, want):
         assert "the drift: " in note and "the floor at -1: " in note, note
 
 
+@pytest.mark.parametrize("offset, want", [(0.0, "pass"), (4.0, "pass"), (7.0, "fail")])
+def test_tamsd_full_fit_shares_its_level_over_the_lags(offset, want):
+    """One of the 18 lags of a right TAMSD moved by ``offset`` standard errors (over particles: no replica
+    spread, so one level): a pull of 3.5 after the fit, which the largest of 18 pulls of a right curve passes
+    in ~1 % of runs, is within the 3-sigma level shared over them (3.79; it once failed at 3); 7 SE fails."""
+    ds, kp = haff_dataset()
+    ds = ds.drop_vars("tamsd_replica")
+    j = ds.sizes["lag"] // 2
+    ds["tamsd"][-1, j] += offset * ds["tamsd_sem"][-1, j]
+    c = verdicts(ds)["tamsd-full-fit"]
+    assert c.verdict == want, c
+    assert c.tolerance == pytest.approx(3.79, abs=0.01) and c.expected == "max |pull| <= 3.79", c
+    assert (c.measured > 3.0) == (offset > 0), c
+
+
 def test_haff_exponent_in_a_viscoelastic_scene_fails_visco_cooling(visco):
     bad = visco.copy()
     bad["temperature"] = visco.temperature * 0 + (1 + visco.time / 25.0) ** -2.0
