@@ -21,6 +21,7 @@ from ..analysis.resampling import mean_sem, sigma_level, slope_jackknife, studen
 from ..theory import initial_diffusivity, msd_log_slope
 from ..theory import tamsd as theory_tamsd
 from .common import (
+    FAILS,
     Check,
     agree,
     decide,
@@ -206,7 +207,8 @@ def check_log_msd(ds, spec, kp, hom) -> Check:
     log_better = log_fit.chi2_red < pow_fit.chi2_red
     v, tol, note = agree(s["slope"] - cands[best], s.error("slope"), 0.10 * cands[best], R2.shape[0])
     if not log_better:
-        v, note = "fail", ""
+        v, note = "fail", (f"{FAILS}not logarithmic: a power law fits <R^2> better (chi2/dof {pow_fit.chi2_red:.3g} "
+                           f"against {log_fit.chi2_red:.3g} for the log law)")
     return Check("log-msd", v, expected=cands[best], measured=s["slope"], error=s.error("slope"),
                  tolerance=tol,
                  reason=with_note(f"slope of <R^2> vs ln t for t >= 30 tau0 against 6 D0 tau0 with tau_v '{best}' "
@@ -370,15 +372,25 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
         parts = [slope_jackknife(lags, per[:, -1, :], np.isin(np.arange(len(lags)), p))
                  for p in (idx[:half + 1], idx[half:])]
         R = per.shape[0]
-        tol = hypot3(err, 0.0, R)
 
         def within_bounds(k):
             return all(1.0 - k * _finite(pe) <= pv <= 7.0 / 6.0 + k * _finite(pe) for pv, pe in [(e, err), *parts])
 
         v, note = decide(within_bounds, R)
-        out.append(Check(names[0], v, expected="1 <= exponent <= 7/6", measured=e, error=err,
-                         tolerance=tol,
-                         reason=with_note(f"d ln<delta^2>/d ln Delta at t = {t:.3g} over Delta in [Delta_c, t/10] = "
+        # the row shows the window the verdict turns on: on a pass the whole one; else the one furthest outside
+        # the bounds at the level that decides (face value for an inconclusive check, else Student t)
+        k_face, k_t = student_t_levels(R, 3.0, 1)
+        k = k_face if v == "inconclusive" else k_t
+        windows = [("the whole window", e, err), ("the early half", *parts[0]), ("the late half", *parts[1])]
+        shown, e_shown, err_shown = windows[0] if v == "pass" else max(
+            windows, key=lambda w: max(1.0 - k * _finite(w[2]) - w[1], w[1] - 7.0 / 6.0 - k * _finite(w[2])))
+        if v == "fail":
+            note = (f"{FAILS}{shown}'s exponent {e_shown:.3f} +- {err_shown:.2g} lies outside [1, 7/6] by more than "
+                    f"{k:.3g} sigma")
+        out.append(Check(names[0], v, expected="1 <= exponent <= 7/6", measured=e_shown, error=err_shown,
+                         tolerance=k * _finite(err_shown),
+                         reason=with_note(f"shown: {shown}; "
+                                 f"d ln<delta^2>/d ln Delta at t = {t:.3g} over Delta in [Delta_c, t/10] = "
                                  f"[{lo:.3g}, {t / 10:.3g}], Delta_c = tau_v(0) (t/tau0)^(5/6) (S13): lying "
                                  "between the bounds Delta^(7/6)/t (S16) and Delta/t^(5/6) (S18) means an "
                                  "exponent between 7/6 and 1; halves of the window: "

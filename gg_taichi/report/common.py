@@ -153,6 +153,10 @@ def agree(deviation, err, model=0.0, replicas=None, *, face: float = 3.0, n_test
     return v, math.hypot(student_t_levels(replicas, face, n_tests)[1] * e, model), note
 
 
+#: the note that opens a fail's reason where the row's numbers alone do not show why it fails (the summary quotes it)
+FAILS = "fails: "
+
+
 def with_note(reason: str, note: str) -> str:
     return f"{note}. {reason}" if note else reason
 

@@ -12,6 +12,7 @@ The statistical detail stays in the checks table's "why" column.
 import math
 
 from ..theory import volume_fraction
+from .common import FAILS
 
 #: check name -> what a pass means, in words (the subject is the dataset's gas or walkers)
 CLAIMS = {
@@ -88,8 +89,10 @@ def reading(check) -> str:
     first = check.reason.split("; ")[0]
     if check.verdict == "not applicable":
         return f"{lead}: {claim} ({first})."
-    if check.verdict == "inconclusive":
-        first = check.reason.split(". ")[0].removeprefix("inconclusive: ")
+    # an inconclusive check, or a fail whose numbers do not show why (FAILS), says why in its note
+    why = check.verdict == "inconclusive" or (check.verdict == "fail" and check.reason.startswith(FAILS))
+    if why:
+        first = check.reason.split(". ")[0].removeprefix("inconclusive: ").removeprefix(FAILS)
     numbers = ""
     if check.name in PLAIN:
         numbers = first
@@ -102,7 +105,7 @@ def reading(check) -> str:
             exp = _num(check.expected).removeprefix("!= ")
             numbers += (f" against {ref} {exp}" if ref.endswith("=") else
                         f" against {exp}" + (f" {ref}" if ref and not isinstance(check.expected, str) else ""))
-    tail = f" ({first})" if check.verdict == "inconclusive" and check.name not in PLAIN else ""
+    tail = f" ({first})" if why and check.name not in PLAIN else ""
     return f"{lead}: {claim}" + (f": {numbers}" if numbers else "") + tail + "."
 
 

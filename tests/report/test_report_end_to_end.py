@@ -65,6 +65,8 @@ def test_msd_growing_linearly_in_t_fails_log_msd(good, tmp_path):
     bad = _altered(good, tmp_path, msd=lambda ds: ds.msd * 0 + 6 * 2.857 * ds.time)
     c = verdicts(bad)["log-msd"]
     assert c.verdict == "fail" and "power law fits better" in c.reason, c
+    # its slope may still agree: the reason opens with why it fails, which the summary quotes
+    assert c.reason.startswith("fails: not logarithmic: a power law fits <R^2> better (chi2/dof "), c.reason
 
 
 def test_tamsd_equal_to_msd_fails_nonergodic(good, tmp_path):

@@ -4,6 +4,8 @@ EDMD on the same scene, the HCS gate, and the generic study / benchmark pages.""
 import json
 import math
 
+import numpy as np
+
 import pytest
 from report_synthetic import (BENCH, clustered_dataset, haff_dataset, sbm_dataset, study_dataset,
                               visco_dataset)
@@ -32,6 +34,24 @@ def test_viscoelastic_theory_lies_between_the_bounds_and_ages_towards_minus_one(
 def test_steeper_than_the_upper_bound_fails_visco_bounds():
     v = verdicts(visco_dataset(lag_exponent=1.5))
     assert v["tamsd-visco-bounds"].verdict == "fail", v["tamsd-visco-bounds"]
+
+
+def test_visco_bounds_shows_the_half_window_that_fails():
+    """A TAMSD that bends up by Delta^0.3 over the last lags of the window: the whole window's exponent (1.12) lies
+    within [1, 7/6], the late half's (1.31) does not. The row, its tolerance and the summary show the late half
+    (they once showed the whole window's exponent, within the bounds, beside the fail)."""
+    from gg_taichi.report.summary import reading
+
+    ds = visco_dataset()
+    lag = ds.lag.values
+    bend = np.where(lag > 744.0, (lag / 744.0) ** 0.3, 1.0)  # the window is Delta in [420, 1e3]: 464 ... 943
+    for name in ("tamsd_replica", "tamsd", "tamsd_sem"):
+        ds[name][..., -1, :] *= bend
+    c = verdicts(ds)["tamsd-visco-bounds"]
+    assert c.verdict == "fail" and c.measured == pytest.approx(1.306, abs=1e-3), c
+    assert c.measured - 7 / 6 > c.tolerance and "shown: the late half" in c.reason, c
+    assert "(the late half's exponent 1.306" in reading(c), reading(c)
+    assert verdicts(visco_dataset())["tamsd-visco-bounds"].reason.startswith("shown: the whole window")
 
 
 def test_a_pure_one_over_t_has_no_drift_and_fails_visco_aging():
