@@ -160,6 +160,7 @@ def check_tau_v(ds, spec, kp, hom) -> Check:
     # first the physics: the measured beta must agree with some candidate (else the correlations are wrong);
     # then the power: the data must tell that candidate from the next one, else the check cannot decide
     v, note = decide(lambda k: abs(beta - betas[name]) <= math.hypot(k * err, model), R)
+    telling = f"telling '{name}' ({betas[name]:.3g}) from '{nearest[1]}' ({betas[nearest[1]]:.3g})"
     if v == "pass":
         v, note = decide(lambda k: nearest[0] > k * err, R)
         if v == "fail":
@@ -167,8 +168,11 @@ def check_tau_v(ds, spec, kp, hom) -> Check:
             v, note = "inconclusive", (f"inconclusive: the data do not tell '{name}' ({betas[name]:.3g}) from "
                                        f"'{nearest[1]}' ({betas[nearest[1]]:.3g}) at {level_text(R)}; "
                                        f"{remedy_text(need)}")
+        elif v == "inconclusive":  # beta agrees with the candidate; what is undecided is the next one
+            note = f"inconclusive: {telling}: {note.removeprefix('inconclusive: ')}"
     elif v == "fail":
-        note = f"beta is {abs(beta - betas[name]) / max(err, 1e-300):.3g} sigma from the nearest candidate '{name}'"
+        note = (f"{FAILS}beta is {100 * abs(beta / betas[name] - 1):.3g} % from the nearest candidate '{name}': "
+                f"more than its {100 * TAU_V_MODEL_ACCURACY:.2g} % accuracy (+) {level_text(R)} of its error")
     return Check("tau-v-candidate", v, expected=betas[name], measured=beta, error=fit.error("beta"),
                  tolerance=f"within {level_text(R)} (+) {100 * TAU_V_MODEL_ACCURACY:.2g} % of a candidate, "
                            f"the next > {level_text(R)} away",
@@ -212,7 +216,7 @@ def check_log_msd(ds, spec, kp, hom) -> Check:
     return Check("log-msd", v, expected=cands[best], measured=s["slope"], error=s.error("slope"),
                  tolerance=tol,
                  reason=with_note(f"slope of <R^2> vs ln t for t >= 30 tau0 against 6 D0 tau0 with tau_v '{best}' "
-                         f"({'supported by the velocity correlations' if supported else 'nearest'}) "
+                         f"({'the nearest to the beta of the velocity correlations' if supported else 'the nearest to the slope'}) "
                          "(candidates: " + ", ".join(f"{n} {v:.4g}" for n, v in cands.items()) + "); "
                          f"chi2/dof log law {log_fit.chi2_red:.3g} vs power law {pow_fit.chi2_red:.3g} "
                          f"({'log law better' if log_better else 'a power law fits better: not logarithmic'}); "

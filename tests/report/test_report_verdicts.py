@@ -182,3 +182,45 @@ def test_a_declared_stop_passes_when_detected_and_fails_when_missing():
     ds = _with_expect(elastic_dataset(complete=False, reason=COLLAPSE))
     ds["temperature"][:, -1] = 1.0
     assert dataset_verdict(ds, list(report.run_checks(ds))) == "fail"
+
+
+class _BetaFit(dict):
+    """What check_tau_v reads of a velocity-decay fit: beta, its error, the window."""
+
+    def __init__(self, beta, err):
+        super().__init__(beta=beta)
+        self.err, self.window = err, (1.0, 100.0)
+
+    def error(self, key):
+        return self.err
+
+
+class _Homogeneous:
+    def gate(self, *args):
+        return None
+
+
+@pytest.mark.parametrize("offset, err, R, want, says", [
+    (0.0, 0.05, 4, "inconclusive", "telling '"),  # beta agrees; the next candidate is undecided at R = 4
+    (0.5, 0.01, 4, "fail", "fails: beta is"),  # far from every candidate
+    (0.5, 0.0, 1, "fail", "% accuracy (+) 3 sigma of its error"),  # one replica, no error: no 1e298 sigma
+])
+def test_tau_v_notes_say_which_question_is_open(monkeypatch, offset, err, R, want, says):
+    """The agreement with a candidate and the telling of it from the next are two questions: the note of an
+    inconclusive check names the second, so "passes at 3 sigma but fails at 9.22" is not read as the first; a fail
+    gives the relative distance beyond the kinetic theory's accuracy."""
+    from report_synthetic import haff_dataset
+
+    from gg_taichi.report import checks
+
+    ds, kp = haff_dataset(tamsd=False, R=R)
+    betas = {n: kp.tau0 / v for n, v in kp.tau_v_candidates.items()}
+    name = min(betas, key=betas.get)
+    gap = min(abs(b - betas[name]) for n, b in betas.items() if n != name)
+    # inconclusive case: the next candidate 5 errors away (resolved at 3 sigma, not at 9.22)
+    e = gap / 5 if want == "inconclusive" else err
+    beta = betas[name] * (1 + offset)
+    monkeypatch.setattr(checks, "supported_tau_v", lambda ds, kp: (name, _BetaFit(beta, e)))
+    ds["velocity"] = (("replica", "time"), np.zeros((R, ds.sizes["time"])))
+    c = checks.check_tau_v(ds, None, kp, _Homogeneous())
+    assert c.verdict == want and says in c.reason, c
