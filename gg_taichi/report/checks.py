@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from ..analysis import fit_haff, fit_log_law, fit_power_law, fit_tamsd_model, fit_velocity_decay, log_msd_slope
-from ..analysis.resampling import mean_sem, sigma_level, slope_jackknife, student_t_levels
+from ..analysis.resampling import mean_sem, slope_jackknife, student_t_levels
 from ..theory import initial_diffusivity, msd_log_slope
 from ..theory import tamsd as theory_tamsd
 from .common import (
@@ -26,7 +26,6 @@ from .common import (
     agree,
     decide,
     finite_times,
-    hypot3,
     level_text,
     not_applicable,
     remedy_text,
@@ -415,7 +414,8 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
     R = per.shape[0]
     v, note = visco_aging_verdict(early, late, R)
     out.append(Check(names[1], v, expected=f"-1 <= late < early ({early[0]:.3f})", measured=late[0],
-                     error=late[1], tolerance=hypot3(late[1], 0.0, R),
+                     error=late[1],
+                     tolerance=student_t_levels(R, 3.0, 1)[0 if v == "inconclusive" else 1] * _finite(late[1]),
                      reason=with_note(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} (~ tau0): early half of t in "
                              f"[{lengths[idx[0]]:.3g}, {lengths[idx[half]]:.3g}] {early[0]:.3f} +- {early[1]:.2g}, "
                              f"late half [{lengths[idx[half]]:.3g}, {lengths[idx[-1]]:.3g}] {late[0]:.3f} +- "
@@ -445,16 +445,19 @@ def check_ergodicity(ds, spec, hom) -> Check:
     R2 = np.array([np.interp(lag, time, r) for r in ds.msd.values])
     r2, r2e = R2.mean(), (R2.std(ddof=1) / math.sqrt(len(R2)) if len(R2) > 1 else 0.0)
     diff, err = d2 - r2, math.hypot(d2e, r2e)
-    k = sigma_level(len(R2))
-    tol = k * err + 0.02 * r2  # 2 %: interpolation of <R^2> on the log grid
+    k_face, k_t = student_t_levels(len(R2), 3.0, 1)
+
+    def shown(v):  # the tolerance at the level a row shows: face value for an inconclusive check
+        return (k_face if v == "inconclusive" else k_t) * err + 0.02 * r2  # 2 %: <R^2> interpolated on the log grid
+
     if elastic:
         v, note = decide(lambda k: abs(diff) <= k * err + 0.02 * r2, len(R2))
-        return Check(name, v, expected=r2, measured=d2, error=err, tolerance=tol,
+        return Check(name, v, expected=r2, measured=d2, error=err, tolerance=shown(v),
                      reason=with_note(f"eps = 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} equals <R^2(Delta)>; "
                                       f"tolerance {level_text(len(R2))} + 2 % (interpolation of <R^2> on the log grid)",
                                       note))
     v, note = decide(lambda k: abs(diff) > k * err + 0.02 * r2, len(R2))
-    return Check(name, v, expected=f"!= {r2:.4g}", measured=d2, error=err, tolerance=tol,
+    return Check(name, v, expected=f"!= {r2:.4g}", measured=d2, error=err, tolerance=shown(v),
                  reason=with_note(f"eps < 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} differs from <R^2(Delta)> "
                                   f"by more than {level_text(len(R2))} + 2 % (interpolation of <R^2> on the log grid)",
                                   note))

@@ -147,10 +147,12 @@ def remedy_text(need) -> str:
 
 def agree(deviation, err, model=0.0, replicas=None, *, face: float = 3.0, n_tests: int = 1):
     """|deviation| within the statistical error at the 3-sigma level (+) a model accuracy, decided as
-    :func:`decide`: (verdict, tolerance at the Student-t level, note)."""
+    :func:`decide`: (verdict, tolerance, note). The tolerance is the one the verdict turns on: at face value for
+    an inconclusive check (where it fails), else at the Student-t level."""
     e = 0.0 if err is None or not math.isfinite(err) else err
     v, note = decide(lambda k: abs(deviation) <= math.hypot(k * e, model), replicas, face=face, n_tests=n_tests)
-    return v, math.hypot(student_t_levels(replicas, face, n_tests)[1] * e, model), note
+    k_face, k_t = student_t_levels(replicas, face, n_tests)
+    return v, math.hypot((k_face if v == "inconclusive" else k_t) * e, model), note
 
 
 #: the note that opens a fail's reason where the row's numbers alone do not show why it fails (the summary quotes it)

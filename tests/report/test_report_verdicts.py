@@ -224,3 +224,17 @@ def test_tau_v_notes_say_which_question_is_open(monkeypatch, offset, err, R, wan
     ds["velocity"] = (("replica", "time"), np.zeros((R, ds.sizes["time"])))
     c = checks.check_tau_v(ds, None, kp, _Homogeneous())
     assert c.verdict == want and says in c.reason, c
+
+
+@pytest.mark.parametrize("deviation, want, level", [(0.1, "pass", "t"), (0.8, "inconclusive", "face"),
+                                                    (3.0, "fail", "t")])
+def test_agree_shows_the_tolerance_its_verdict_turns_on(deviation, want, level):
+    """err 0.2 and a model accuracy 0.3 at R = 4: the tolerance is 0.67 at face value (3 sigma) and 1.87 at the
+    Student-t level (9.22). An inconclusive deviation of 0.8 lies outside the tolerance shown (it once showed 1.87
+    beside "fails at 3 sigma"); a pass lies within the Student-t one, a fail outside it."""
+    from gg_taichi.report.common import agree
+
+    v, tol, note = agree(deviation, 0.2, 0.3, 4)
+    k = 3.0 if level == "face" else t_level(4)
+    assert v == want and tol == pytest.approx(math.hypot(k * 0.2, 0.3)), (v, tol, note)
+    assert (deviation > tol) == (want != "pass")
