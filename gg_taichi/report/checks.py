@@ -66,7 +66,7 @@ def check_haff(ds, spec, kp, hom) -> Check:
                  tolerance=tol,
                  reason=with_note(f"tau0 from OLS of T^-1/2 vs t over t in [{fit.window[0]:.3g}, {fit.window[1]:.3g}] "
                          "(2 tau_c to 100 tau0, cut at an HCS breakdown), jackknife over replicas; tolerance "
-                         f"{level_text(R)} (+) 3 % kinetic-theory accuracy (Enskog chi, Sonine a2; measured offset "
+                         f"{level_text(R, v)} (+) 3 % kinetic-theory accuracy (Enskog chi, Sonine a2; measured offset "
                          "1.7 % at phi = 0.065)", note))
 
 
@@ -209,7 +209,8 @@ def check_log_msd(ds, spec, kp, hom) -> Check:
     pow_fit = fit_power_law(t[w], mean[w], sem_w)
     log_better = log_fit.chi2_red < pow_fit.chi2_red
     v, tol, note = agree(s["slope"] - cands[best], s.error("slope"), 0.10 * cands[best], R2.shape[0])
-    if not log_better:
+    if not log_better:  # a fail whatever the slope: the row's tolerance at the Student-t level, as for any fail
+        tol = math.hypot(student_t_levels(R2.shape[0], 3.0, 1)[1] * _finite(s.error("slope")), 0.10 * cands[best])
         v, note = "fail", (f"{FAILS}not logarithmic: a power law fits <R^2> better (chi2/dof {pow_fit.chi2_red:.3g} "
                            f"against {log_fit.chi2_red:.3g} for the log law)")
     return Check("log-msd", v, expected=cands[best], measured=s["slope"], error=s.error("slope"),
@@ -219,7 +220,7 @@ def check_log_msd(ds, spec, kp, hom) -> Check:
                          "(candidates: " + ", ".join(f"{n} {v:.4g}" for n, v in cands.items()) + "); "
                          f"chi2/dof log law {log_fit.chi2_red:.3g} vs power law {pow_fit.chi2_red:.3g} "
                          f"({'log law better' if log_better else 'a power law fits better: not logarithmic'}); "
-                         f"tolerance {level_text(R2.shape[0])} (+) 10 % (issue 4 acceptance)", note))
+                         f"tolerance {level_text(R2.shape[0], v)} (+) 10 % (issue 4 acceptance)", note))
 
 
 # ------------------------------------------------------------------ time-averaged MSD, constant eps
@@ -248,7 +249,7 @@ def check_tamsd_delta_over_t(ds, spec, kp, hom) -> list[Check]:
         out.append(Check("tamsd-delta-over-t", v, expected=1.0, measured=e, error=err,
                          tolerance=tol,
                          reason=with_note(f"d ln<delta^2>/d ln Delta at t = {t:.3g} over Delta in [10 tau0, t/10]; "
-                                 f"jackknife over replicas; tolerance {level_text(per.shape[0])} (+) 0.1 (issue 4 "
+                                 f"jackknife over replicas; tolerance {level_text(per.shape[0], v)} (+) 0.1 (issue 4 "
                                  "acceptance)", note)))
     # aging: exponent in t at a fixed lag tau0 << Delta
     j = int(np.argmin(np.abs(lags - 10 * kp.tau0)))
@@ -261,7 +262,7 @@ def check_tamsd_delta_over_t(ds, spec, kp, hom) -> list[Check]:
         out.append(Check("tamsd-aging", v, expected=-1.0, measured=e, error=err,
                          tolerance=tol,
                          reason=with_note(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} over t >= 10 Delta; "
-                                 f"jackknife over replicas; tolerance {level_text(per.shape[0])} (+) 0.1", note)))
+                                 f"jackknife over replicas; tolerance {level_text(per.shape[0], v)} (+) 0.1", note)))
     return out
 
 
@@ -322,7 +323,7 @@ def check_visco_cooling(ds, spec, vp, hom) -> Check:
     return Check(name, v, expected=expected, measured=e, error=err, tolerance=tol,
                  reason=with_note(f"d ln T / d ln t over t in [{t[m][0]:.3g}, {t[m][-1]:.3g}] (>= 30 tau0, tau0 = "
                          f"{vp.tau0:.3g} leading order in c1) against (1 + t/tau0)^(-5/3) over the same window; "
-                         f"jackknife over replicas; tolerance {level_text(T.shape[0])} (+) 5/3 c1 (T/m)^(1/10) (next order "
+                         f"jackknife over replicas; tolerance {level_text(T.shape[0], v)} (+) 5/3 c1 (T/m)^(1/10) (next order "
                          "in c1)", note))
 
 
@@ -334,20 +335,33 @@ def visco_crossover_lag(vp, t):
 
 def visco_aging_verdict(early, late, replicas) -> tuple[str, str]:
     """(verdict, note) of ``tamsd-visco-aging`` from the (slope, error) of the early and late halves: the exponent
-    must fall (late < early, by more than the level), not below -1 (late >= -1 within the level), from above -1.
+    must fall (late < early, by more than k errors of the difference), not below -1 (late >= -1 within k errors),
+    from above -1.
 
-    The two tests have opposite senses: a wider level makes the drift harder to resolve and the floor easier to
-    keep, so each is decided on its own (:func:`decide` asks one question at two levels): a test that fails
-    fails the check; else one that cannot decide leaves it inconclusive."""
-    drift_err = math.hypot(_finite(early[1]), _finite(late[1]))
+    The two tests have opposite senses: the drift is resolved for k < k1, the floor kept for k >= k2, so the check
+    passes at the levels k in [k2, k1). It passes when both the face level and the Student-t level lie there, fails
+    when no level between them does, and is inconclusive otherwise (:func:`decide` asks one question that a wider
+    level makes easier).  With R replicas the levels are 3 and the Student-t quantile."""
     if not early[0] > -1.0:
-        return "fail", ""
-    tests = [("the drift", decide(lambda k: late[0] < early[0] - k * drift_err, replicas)),
-             ("the floor at -1", decide(lambda k: late[0] >= -1.0 - k * _finite(late[1]), replicas))]
-    if any(v == "fail" for _, (v, _) in tests):
-        return "fail", ""
-    undecided = [f"{what}: {note.removeprefix('inconclusive: ')}" for what, (v, note) in tests if v == "inconclusive"]
-    return ("inconclusive", "inconclusive: " + "; ".join(undecided)) if undecided else ("pass", "")
+        return "fail", f"{FAILS}the early exponent {early[0]:.3f} is already below -1"
+    drift, fall, floor_err = math.hypot(_finite(early[1]), _finite(late[1])), early[0] - late[0], _finite(late[1])
+    k1 = fall / drift if drift > 0 else (math.inf if fall > 0 else -math.inf)
+    k2 = (-1.0 - late[0]) / floor_err if floor_err > 0 else (-math.inf if late[0] >= -1.0 else math.inf)
+
+    def passes(k):
+        return k2 <= k < k1
+
+    def decided(kf, kt):  # both levels pass, or no level between them does
+        return (passes(kf) and passes(kt)) or not max(k2, kf) < min(k1, kt)
+
+    k_face, k_t = student_t_levels(replicas, 3.0, 1)
+    if passes(k_face) and passes(k_t):
+        return "pass", ""
+    resolved = f"the drift is resolved up to {k1:.3g} sigma and the floor at -1 kept from {k2:.3g} sigma"
+    if not max(k2, k_face) < min(k1, k_t):
+        return "fail", f"{FAILS}no level from {k_face:.3g} to {k_t:.3g} sigma passes both: {resolved}"
+    return "inconclusive", (f"inconclusive: {remedy_text(replicas_until(decided, replicas))}; {replicas} give a "
+                            f"{k_t:.3g}-sigma Student-t level, and {resolved}")
 
 
 def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
@@ -385,8 +399,11 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
         k_face, k_t = student_t_levels(R, 3.0, 1)
         k = k_face if v == "inconclusive" else k_t
         windows = [("the whole window", e, err), ("the early half", *parts[0]), ("the late half", *parts[1])]
-        shown, e_shown, err_shown = windows[0] if v == "pass" else max(
-            windows, key=lambda w: max(1.0 - k * _finite(w[2]) - w[1], w[1] - 7.0 / 6.0 - k * _finite(w[2])))
+        def outside(w):  # how far a window's exponent lies beyond the bounds at level k; NaN: furthest
+            x = max(1.0 - k * _finite(w[2]) - w[1], w[1] - 7.0 / 6.0 - k * _finite(w[2]))
+            return x if math.isfinite(x) else math.inf
+
+        shown, e_shown, err_shown = windows[0] if v == "pass" else max(windows, key=outside)
         if v == "fail":
             note = (f"{FAILS}{shown}'s exponent {e_shown:.3f} +- {err_shown:.2g} lies outside [1, 7/6] by more than "
                     f"{k:.3g} sigma")
@@ -398,7 +415,7 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
                                  "between the bounds Delta^(7/6)/t (S16) and Delta/t^(5/6) (S18) means an "
                                  "exponent between 7/6 and 1; halves of the window: "
                                  + ", ".join(f"{pv:.3f} +- {pe:.2g}" for pv, pe in parts)
-                                 + f"; jackknife over replicas; tolerance {level_text(R)} (the bounds are the paper's)",
+                                 + f"; jackknife over replicas; tolerance {level_text(R, v)} (the bounds are the paper's)",
                                  note)))
     # exponent in t at a fixed lag: from -5/6 (SBM regime, Delta >> Delta_c(t)) towards -1 (t large)
     j = int(np.argmin(np.abs(lags - vp.tau0)))
@@ -454,10 +471,10 @@ def check_ergodicity(ds, spec, hom) -> Check:
         v, note = decide(lambda k: abs(diff) <= k * err + 0.02 * r2, len(R2))
         return Check(name, v, expected=r2, measured=d2, error=err, tolerance=shown(v),
                      reason=with_note(f"eps = 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} equals <R^2(Delta)>; "
-                                      f"tolerance {level_text(len(R2))} + 2 % (interpolation of <R^2> on the log grid)",
+                                      f"tolerance {level_text(len(R2), v)} + 2 % (interpolation of <R^2> on the log grid)",
                                       note))
     v, note = decide(lambda k: abs(diff) > k * err + 0.02 * r2, len(R2))
     return Check(name, v, expected=f"!= {r2:.4g}", measured=d2, error=err, tolerance=shown(v),
                  reason=with_note(f"eps < 1: <delta^2> at Delta = {lag:.3g}, t = {t_len:.3g} differs from <R^2(Delta)> "
-                                  f"by more than {level_text(len(R2))} + 2 % (interpolation of <R^2> on the log grid)",
+                                  f"by more than {level_text(len(R2), v)} + 2 % (interpolation of <R^2> on the log grid)",
                                   note))

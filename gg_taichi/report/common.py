@@ -163,9 +163,15 @@ def with_note(reason: str, note: str) -> str:
     return f"{note}. {reason}" if note else reason
 
 
-def level_text(replicas=None) -> str:
+def level_text(replicas=None, verdict=None) -> str:
+    """The level a row's tolerance is at, in words: the Student-t level of R replicas, or for an inconclusive
+    verdict the face value (the tolerance :func:`agree` shows then)."""
     k = sigma_level(replicas)
-    return "3 sigma" if replicas is None or replicas < 2 else f"{k:.3g} sigma (3-sigma level, Student t, R = {replicas})"
+    if replicas is None or replicas < 2:
+        return "3 sigma"
+    if verdict == "inconclusive":
+        return f"3 sigma at face value (the 3-sigma level of Student t, R = {replicas}, is {k:.3g} sigma)"
+    return f"{k:.3g} sigma (3-sigma level, Student t, R = {replicas})"
 
 
 def hypot3(err, model=0.0, replicas=None):

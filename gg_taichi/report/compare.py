@@ -114,7 +114,7 @@ def check_sbm_vs_edmd(edmd, sbm_ds) -> list[Check]:
     v, tol, note = agree(r - predicted, err, SCENE_ACCURACY * predicted, R)
     out.append(Check("sbm-vs-edmd", v, expected=predicted, measured=r,
                      error=err, tolerance=tol,
-                     reason=with_note(f"<R^2>_EDMD / <R^2>_SBM at t = {t_c:.3g} against {how}; tolerance {level_text(R)} "
+                     reason=with_note(f"<R^2>_EDMD / <R^2>_SBM at t = {t_c:.3g} against {how}; tolerance {level_text(R, v)} "
                              f"over replicas (+) 3 % kinetic-theory accuracy of the SBM's D(t){tv_note}", note)))
     name = "sbm-vs-edmd-tamsd"
     if "tamsd" not in edmd or "tamsd" not in sbm_ds:
@@ -152,6 +152,6 @@ def check_sbm_vs_edmd(edmd, sbm_ds) -> list[Check]:
                      tolerance=tol,
                      reason=with_note(f"<delta^2>_EDMD / <delta^2>_SBM at Delta = {lag:.3g}, t = {t_len:.3g} against "
                              "(S4 + Xi) / SBM exact TAMSD with the SBM's tau0, tau_v(0), D0 (Xi < 0: the gas's "
-                             f"ballistic correlations lower its time-averaged MSD); tolerance {level_text(R)} (+) 3 % "
+                             f"ballistic correlations lower its time-averaged MSD); tolerance {level_text(R, v)} (+) 3 % "
                              f"kinetic-theory accuracy{tv_note}", note)))
     return out

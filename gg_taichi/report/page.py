@@ -61,12 +61,13 @@ inconclusive too. An inconclusive check is valid data, not a failure.</li>
 <li><b>Many tests at once</b> (every interval of a deep-cooling run, every lag of a fit): the 3-sigma level is
 shared over them (Bonferroni, a two-sided 0.27 % over n tests), so the largest of 18 pulls of a right curve is
 held to 3.79 sigma, not 3.</li>
-<li><b>Two questions in one check</b> (the TAMSD's exponent must drift, and must not fall below -1): each is
-decided on its own, since a wider level makes one harder and the other easier; one that fails fails the check,
-one that cannot decide leaves it inconclusive.</li>
-<li><b>What a row shows</b>: the value, window or interval the verdict turns on, with the tolerance of the level
-that decides it (face value for an inconclusive check, else the Student-t level). A fail whose numbers alone do
-not show why opens its reason with "fails:", and the summary quotes it.</li>
+<li><b>Two questions in one check</b> (the TAMSD's exponent must drift, and must not fall below -1): a wider
+level makes one harder and the other easier, so the check passes at the levels between two bounds. It passes if
+the face value and the Student-t level both lie there, fails if no level between them does, and is inconclusive
+otherwise.</li>
+<li><b>What a row shows</b>: the value, window or interval the verdict turns on, with the tolerance at face value
+for an inconclusive check (its reason says which way each level goes) and at the Student-t level otherwise. A fail
+whose numbers alone do not show why opens its reason with "fails:", and the summary quotes it.</li>
 <li><b>not applicable</b>: the scene or the outputs do not allow the check (wrong law, run too short, no
 uniform grid, a gas of fewer than 100 particles, or past a breakdown of the homogeneous cooling state).</li>
 <li><b>incomplete</b> (a dataset's verdict): the run stopped before t_end for a physical reason (exit 3); its

@@ -165,7 +165,7 @@ def check_pressure(ds, spec) -> Check:
     return Check(name, v, expected=z_cs, measured=mean, error=err, tolerance=tol,
                  reason=with_note(f"Z = PV/(N T) from the collision virial, time average over t in [{start[sel][0]:.3g}, "
                          f"{t[k - 1]:.3g}] (second half), mean over {len(per)} replicas, against Carnahan-Starling "
-                         f"(1 + phi + phi^2 - phi^3)/(1 - phi)^3 at phi = {phi:.4f}; tolerance {level_text(len(per))} over "
+                         f"(1 + phi + phi^2 - phi^3)/(1 - phi)^3 at phi = {phi:.4f}; tolerance {level_text(len(per), v)} over "
                          "replicas"
                          f" (+) {100 * acc:.2g} % (CS against hard-sphere MD: ~0.5 % up to phi 0.3, 1-2 % near "
                          f"freezing){note}", decision))

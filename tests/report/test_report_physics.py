@@ -65,18 +65,20 @@ def test_a_pure_one_over_t_has_no_drift_and_fails_visco_aging():
     ((-0.85, 0.01), (-1.20, 0.01), "fail"),  # below -1 even at 9.2 sigma
     ((-1.02, 0.01), (-1.10, 0.01), "fail"),  # starts below -1
     ((-0.85, 0.01), (-0.90, 0.01), "inconclusive"),  # the drift: 3.5 sigma, resolved at 3 but not at 9.2
-    ((-0.92, 0.01), (-1.04, 0.01), "inconclusive"),  # each test undecided (it once read "fail")
+    ((-0.92, 0.01), (-1.04, 0.01), "inconclusive"),  # levels 4-8.5 pass both (it once read "fail")
+    ((-0.87, 0.03), (-1.08, 0.01), "fail"),  # the drift resolved up to 6.6 sigma, the floor kept from 8: none
 ])
-def test_visco_aging_decides_its_two_tests_each_on_its_own(early, late, want):
+def test_visco_aging_passes_at_the_levels_where_both_its_tests_pass(early, late, want):
     """The drift must be resolved (harder at a wider level) and the late exponent kept above -1 (easier at a wider
-    level); with R = 4 the levels are 3 and 9.2 sigma. Each test is decided on its own, then combined."""
+    level): the check passes at the levels between the two bounds. With R = 4 the levels are 3 and 9.2 sigma."""
     from gg_taichi.report.checks import visco_aging_verdict
 
     v, note = visco_aging_verdict(early, late, 4)
     assert v == want, note
     assert (v == "inconclusive") == note.startswith("inconclusive: "), note
+    assert (v == "fail") == note.startswith("fails: "), note  # a fail says which test fails: the row shows late only
     if early == (-0.92, 0.01):
-        assert "the drift: " in note and "the floor at -1: " in note, note
+        assert "resolved up to 8.49 sigma and the floor at -1 kept from 4 sigma" in note, note
 
 
 @pytest.mark.parametrize("offset, want", [(0.0, "pass"), (4.0, "pass"), (7.0, "fail")])

@@ -234,7 +234,11 @@ def test_agree_shows_the_tolerance_its_verdict_turns_on(deviation, want, level):
     beside "fails at 3 sigma"); a pass lies within the Student-t one, a fail outside it."""
     from gg_taichi.report.common import agree
 
+    from gg_taichi.report.common import level_text
+
     v, tol, note = agree(deviation, 0.2, 0.3, 4)
     k = 3.0 if level == "face" else t_level(4)
     assert v == want and tol == pytest.approx(math.hypot(k * 0.2, 0.3)), (v, tol, note)
     assert (deviation > tol) == (want != "pass")
+    # the reason's words name the same level
+    assert level_text(4, v).startswith("3 sigma at face value" if level == "face" else "9.22 sigma"), level_text(4, v)
