@@ -404,6 +404,8 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
             return x if math.isfinite(x) else math.inf
 
         shown, e_shown, err_shown = windows[0] if v == "pass" else max(windows, key=outside)
+        if v == "inconclusive" and shown != windows[0][0]:  # the summary quotes the note: say which window
+            note += f"; shown: {shown}"
         if v == "fail":
             note = (f"{FAILS}{shown}'s exponent {e_shown:.3f} +- {err_shown:.2g} lies outside [1, 7/6] by more than "
                     f"{k:.3g} sigma")

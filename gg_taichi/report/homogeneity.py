@@ -67,8 +67,9 @@ def check_hcs(hom: Homogeneity, spec) -> Check:
             for x in (hom.energy_ratio, hom.structure_factor)]
     worst = float(max(np.max(h) for h in held))
     if math.isfinite(hom.t_breakdown):
+        # measured is a time here: no indicator level beside it
         return Check("hcs-homogeneous", "not applicable", expected=f"indicators < {THRESHOLD:g}",
-                     measured=hom.t_breakdown, tolerance=THRESHOLD,
+                     measured=hom.t_breakdown,
                      reason=(f"the HCS broke down at t = {hom.t_breakdown:.3g} (earliest replica): checks "
                              "whose windows reach past it are not applicable; measured = breakdown time"))
     return Check("hcs-homogeneous", "pass", expected=f"indicators < {THRESHOLD:g}", measured=worst,

@@ -54,6 +54,23 @@ def test_visco_bounds_shows_the_half_window_that_fails():
     assert verdicts(visco_dataset())["tamsd-visco-bounds"].reason.startswith("shown: the whole window")
 
 
+def test_an_undecided_half_window_is_shown_and_named():
+    """The same bend, by Delta^(0.3 +- 0.04) between the 4 replicas: the late half lies outside [1, 7/6] at 3 sigma
+    of its jackknife error but not at 9.22: inconclusive, with the late half shown at the face-value tolerance,
+    and named where the summary quotes the note."""
+    from gg_taichi.report.summary import reading
+
+    ds = visco_dataset()
+    lag = ds.lag.values
+    for r, sign in enumerate([1, -1, 1, -1]):
+        ds["tamsd_replica"][r, -1, :] *= np.where(lag > 744.0, (lag / 744.0) ** (0.3 + 0.04 * sign), 1.0)
+    ds["tamsd"][-1, :] = ds["tamsd_replica"][:, -1, :].mean("replica")
+    c = verdicts(ds)["tamsd-visco-bounds"]
+    assert c.verdict == "inconclusive" and c.measured == pytest.approx(1.306, abs=1e-3), c
+    assert c.tolerance == pytest.approx(3 * c.error) and c.measured - 7 / 6 > c.tolerance, c
+    assert reading(c).endswith("; shown: the late half)."), reading(c)
+
+
 def test_a_pure_one_over_t_has_no_drift_and_fails_visco_aging():
     v = verdicts(visco_dataset(lag_exponent=1.0))
     assert v["tamsd-visco-aging"].verdict == "fail", v["tamsd-visco-aging"]
