@@ -28,6 +28,7 @@ import sys
 import threading
 
 EXIT_OK, EXIT_INPUT, EXIT_PHYSICS, EXIT_STRICT, EXIT_INTERRUPTED = 0, 2, 3, 4, 130
+EXIT_BUG = 1  # an internal error: Python's own exit code for an uncaught exception
 
 
 def _fail(msg: str, code: int = EXIT_INPUT) -> int:
@@ -296,7 +297,8 @@ def _run(spec_list, args, argv, restart: bool) -> int:
     """``gg-taichi run SPEC [SPEC ...]``: every spec's outputs are checked before any runs; then each runs in
     this process (Taichi starts afresh only for another backend or an engine not compiled yet:
     ``harness.tasks.prepare_backend``), and a physical stop (exit 3) or a bad input found while running (2)
-    of one spec does not stop the next; an interrupt stops all."""
+    of one spec does not stop the next, nor does a bug (its traceback printed, exit 1) where other specs are
+    given; an interrupt stops all."""
     from pathlib import Path
 
     from . import backend, harness, specs
@@ -337,15 +339,25 @@ def _run(spec_list, args, argv, restart: bool) -> int:
                                  scheduler=args.scheduler, progress=not args.no_progress,
                                  log=lambda m: print(m, file=sys.stderr), restart=restart)
 
-        code = _command(work, os_error=os_error,
-                        interrupted=f"interrupted; no dataset was left half-written (finished ones are kept). "
-                                    f"Rerun: {rerun}")
+        try:
+            code = _command(work, os_error=os_error,
+                            interrupted=f"interrupted; no dataset was left half-written (finished ones are kept). "
+                                        f"Rerun: {rerun}")
+        except Exception:  # a bug, not bad input (_command makes those one line): alone, it ends the call as any
+            if len(spec_list) == 1:  # uncaught error does; with other specs, they go on (one bug once took out
+                raise  # every hard case after it)
+            import traceback
+
+            traceback.print_exc()
+            print(f"gg-taichi: {spec.name}: internal error, a bug (its traceback is above); the other specs go on",
+                  file=sys.stderr)
+            code = EXIT_BUG
         if code == EXIT_INTERRUPTED:
             return code
         codes.append(code)
     if len(spec_list) > 1 and any(codes):
         print("gg-taichi: " + ", ".join(f"{s.name}: exit {c}" for s, c in zip(spec_list, codes)), file=sys.stderr)
-    return next((c for c in (EXIT_INPUT, EXIT_PHYSICS) if c in codes), max(codes))
+    return next((c for c in (EXIT_BUG, EXIT_INPUT, EXIT_PHYSICS) if c in codes), max(codes))
 
 
 if __name__ == "__main__":

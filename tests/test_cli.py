@@ -348,6 +348,31 @@ def test_several_specs_run_in_one_process_with_the_bits_of_separate_runs(tmp_pat
         assert not np.array_equal(e["temperature"][:], b_temperature(alone.folder / "alone.nc"))
 
 
+def test_a_bug_in_one_spec_does_not_stop_the_next(monkeypatch, tmp_path, capsys):
+    """An internal error (a bug, not bad input) in one spec of `run A B`: its traceback is printed, the next spec
+    runs, and the call exits 1 with every spec's exit in its last line (one bug, an IndexError in deep-cooling,
+    once ended the hard cases' call before the rest ran). Alone, a spec's bug ends the call as before."""
+    from gg_taichi import cli as cli_mod, harness
+
+    a = write(tmp_path, GOOD.replace("name: tiny", "name: a"), "a.yaml")
+    b = write(tmp_path, GOOD.replace("name: tiny", "name: b"), "b.yaml")
+    ran = []
+
+    def run_spec(spec, *args, **kwargs):
+        ran.append(spec.name)
+        if spec.name == "a":
+            raise IndexError("index 57 is out of bounds for axis 0 with size 57")
+
+    monkeypatch.setattr(harness, "run_spec", run_spec)
+    assert cli_mod.main(["run", str(a), str(b), "--out-dir", str(tmp_path / "d"), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert ran == ["a", "b"]
+    assert "Traceback" in err and "IndexError: index 57" in err and "a: internal error, a bug" in err, err
+    assert err.strip().splitlines()[-1] == "gg-taichi: a: exit 1, b: exit 0", err
+    with pytest.raises(IndexError):
+        cli_mod.main(["run", str(a), "--out-dir", str(tmp_path / "d"), "--no-progress"])
+
+
 def b_temperature(path):
     import netCDF4
 
