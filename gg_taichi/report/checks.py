@@ -31,6 +31,7 @@ from .common import (
     remedy_text,
     replicas_until,
     sampled_temperature,
+    shown_level,
     with_note,
 )
 
@@ -111,13 +112,10 @@ def check_haff_local(ds, spec, kp, hom) -> Check:
     # (p = 0.27 %) shared out over the intervals (Bonferroni), as a Student-t quantile with R - 1 degrees
     # of freedom since sigma is a jackknife estimate from R replicas
     v, note = decide(lambda k: bool(np.all(dev <= np.hypot(0.05, k * err / fit["tau0"]))), R, n_tests=len(loc))
-    k_face, k_t = student_t_levels(R, 3.0, len(loc))
     # the interval shown is the one the verdict turns on: inconclusive, the worst at face value (where it
     # fails); else the worst at the Student-t level
-    if v == "inconclusive":
-        q, level = k_face, "normal"
-    else:
-        q, level = (k_t, "Student t") if R >= 2 else (0.0, "no spread from one replica")
+    q = shown_level(v, R, len(loc)) if R >= 2 else 0.0
+    level = "normal" if v == "inconclusive" else ("Student t" if R >= 2 else "no spread from one replica")
     tol = np.hypot(0.05, q * err / fit["tau0"])
     worst = int(np.argmax(dev - tol))
     return Check(name, v, expected=fit["tau0"], measured=float(loc[worst]),
@@ -159,7 +157,6 @@ def check_tau_v(ds, spec, kp, hom) -> Check:
     # first the physics: the measured beta must agree with some candidate (else the correlations are wrong);
     # then the power: the data must tell that candidate from the next one, else the check cannot decide
     v, note = decide(lambda k: abs(beta - betas[name]) <= math.hypot(k * err, model), R)
-    telling = f"telling '{name}' ({betas[name]:.3g}) from '{nearest[1]}' ({betas[nearest[1]]:.3g})"
     if v == "pass":
         v, note = decide(lambda k: nearest[0] > k * err, R)
         if v == "fail":
@@ -168,7 +165,8 @@ def check_tau_v(ds, spec, kp, hom) -> Check:
                                        f"'{nearest[1]}' ({betas[nearest[1]]:.3g}) at {level_text(R)}; "
                                        f"{remedy_text(need)}")
         elif v == "inconclusive":  # beta agrees with the candidate; what is undecided is the next one
-            note = f"inconclusive: {telling}: {note.removeprefix('inconclusive: ')}"
+            note = (f"inconclusive: telling '{name}' ({betas[name]:.3g}) from '{nearest[1]}' "
+                    f"({betas[nearest[1]]:.3g}): {note.removeprefix('inconclusive: ')}")
     elif v == "fail":
         note = (f"{FAILS}beta is {100 * abs(beta / betas[name] - 1):.3g} % from the nearest candidate '{name}': "
                 f"more than its {100 * TAU_V_MODEL_ACCURACY:.2g} % accuracy (+) {level_text(R)} of its error")
@@ -210,7 +208,7 @@ def check_log_msd(ds, spec, kp, hom) -> Check:
     log_better = log_fit.chi2_red < pow_fit.chi2_red
     v, tol, note = agree(s["slope"] - cands[best], s.error("slope"), 0.10 * cands[best], R2.shape[0])
     if not log_better:  # a fail whatever the slope: the row's tolerance at the Student-t level, as for any fail
-        tol = math.hypot(student_t_levels(R2.shape[0], 3.0, 1)[1] * _finite(s.error("slope")), 0.10 * cands[best])
+        tol = math.hypot(shown_level("fail", R2.shape[0]) * _finite(s.error("slope")), 0.10 * cands[best])
         v, note = "fail", (f"{FAILS}not logarithmic: a power law fits <R^2> better (chi2/dof {pow_fit.chi2_red:.3g} "
                            f"against {log_fit.chi2_red:.3g} for the log law)")
     return Check("log-msd", v, expected=cands[best], measured=s["slope"], error=s.error("slope"),
@@ -289,8 +287,7 @@ def check_tamsd_full(ds, spec, kp, hom) -> Check:
     # the 3-sigma level shared over the lags (Bonferroni), as haff-local-tau0 shares it over its intervals: the
     # largest of ~20-50 pulls of a right curve passes 3 in 5-13 % of runs
     v, note = decide(lambda k: pull.max() <= k, R, n_tests=pull.size)
-    k_face, k_t = student_t_levels(R, 3.0, pull.size)
-    k = k_face if v == "inconclusive" else k_t  # the level the verdict turns on
+    k = shown_level(v, R, pull.size)  # the level the verdict turns on
     return Check("tamsd-full-fit", v, expected=f"max |pull| <= {k:.3g}",
                  measured=float(pull.max()), tolerance=k,
                  reason=with_note(f"best fit of Eqs. S1-S3 to <delta^2(Delta)> at t = {t_len:.3g} (as Fig. S1): "
@@ -298,7 +295,7 @@ def check_tamsd_full(ds, spec, kp, hom) -> Check:
                          f"{fit.error('tau_v0'):.2g}, D0 = {p['D0']:.4g} +- {fit.error('D0'):.2g}, "
                          f"chi2/dof {fit.chi2_red:.3g}; kinetic theory tau0 = {kp.tau0:.4g}; the largest pull of "
                          f"{pull.size} lags against the 3-sigma level shared over them ({k:.3g} sigma"
-                         + (", Student t" if k == k_t and R is not None and R >= 2 else "") + ")", note))
+                         + (", Student t" if v != "inconclusive" and R is not None and R >= 2 else "") + ")", note))
 
 
 # ------------------------------------------------------------------ viscoelastic
@@ -355,11 +352,10 @@ def visco_aging_verdict(early, late, replicas) -> tuple[str, str]:
         return (passes(kf) and passes(kt)) or not max(k2, kf) < min(k1, kt)
 
     k_face, k_t = student_t_levels(replicas, 3.0, 1)
-    if passes(k_face) and passes(k_t):
-        return "pass", ""
     resolved = f"the drift is resolved up to {k1:.3g} sigma and the floor at -1 kept from {k2:.3g} sigma"
-    if not max(k2, k_face) < min(k1, k_t):
-        return "fail", f"{FAILS}no level from {k_face:.3g} to {k_t:.3g} sigma passes both: {resolved}"
+    if decided(k_face, k_t):  # both levels pass, or none between them does
+        return ("pass", "") if passes(k_face) else (
+            "fail", f"{FAILS}no level from {k_face:.3g} to {k_t:.3g} sigma passes both: {resolved}")
     return "inconclusive", (f"inconclusive: {remedy_text(replicas_until(decided, replicas))}; {replicas} give a "
                             f"{k_t:.3g}-sigma Student-t level, and {resolved}")
 
@@ -396,9 +392,9 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
         v, note = decide(within_bounds, R)
         # the row shows the window the verdict turns on: on a pass the whole one; else the one furthest outside
         # the bounds at the level that decides (face value for an inconclusive check, else Student t)
-        k_face, k_t = student_t_levels(R, 3.0, 1)
-        k = k_face if v == "inconclusive" else k_t
+        k = shown_level(v, R)
         windows = [("the whole window", e, err), ("the early half", *parts[0]), ("the late half", *parts[1])]
+
         def outside(w):  # how far a window's exponent lies beyond the bounds at level k; NaN: furthest
             x = max(1.0 - k * _finite(w[2]) - w[1], w[1] - 7.0 / 6.0 - k * _finite(w[2]))
             return x if math.isfinite(x) else math.inf
@@ -434,7 +430,7 @@ def check_visco_bounds(ds, spec, vp, hom) -> list[Check]:
     v, note = visco_aging_verdict(early, late, R)
     out.append(Check(names[1], v, expected=f"-1 <= late < early ({early[0]:.3f})", measured=late[0],
                      error=late[1],
-                     tolerance=student_t_levels(R, 3.0, 1)[0 if v == "inconclusive" else 1] * _finite(late[1]),
+                     tolerance=shown_level(v, R) * _finite(late[1]),
                      reason=with_note(f"d ln<delta^2>/d ln t at Delta = {lags[j]:.3g} (~ tau0): early half of t in "
                              f"[{lengths[idx[0]]:.3g}, {lengths[idx[half]]:.3g}] {early[0]:.3f} +- {early[1]:.2g}, "
                              f"late half [{lengths[idx[half]]:.3g}, {lengths[idx[-1]]:.3g}] {late[0]:.3f} +- "
@@ -464,10 +460,9 @@ def check_ergodicity(ds, spec, hom) -> Check:
     R2 = np.array([np.interp(lag, time, r) for r in ds.msd.values])
     r2, r2e = R2.mean(), (R2.std(ddof=1) / math.sqrt(len(R2)) if len(R2) > 1 else 0.0)
     diff, err = d2 - r2, math.hypot(d2e, r2e)
-    k_face, k_t = student_t_levels(len(R2), 3.0, 1)
 
-    def shown(v):  # the tolerance at the level a row shows: face value for an inconclusive check
-        return (k_face if v == "inconclusive" else k_t) * err + 0.02 * r2  # 2 %: <R^2> interpolated on the log grid
+    def shown(v):  # the tolerance at the level a row shows
+        return shown_level(v, len(R2)) * err + 0.02 * r2  # 2 %: <R^2> interpolated on the log grid
 
     if elastic:
         v, note = decide(lambda k: abs(diff) <= k * err + 0.02 * r2, len(R2))

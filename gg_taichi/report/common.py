@@ -151,8 +151,14 @@ def agree(deviation, err, model=0.0, replicas=None, *, face: float = 3.0, n_test
     an inconclusive check (where it fails), else at the Student-t level."""
     e = 0.0 if err is None or not math.isfinite(err) else err
     v, note = decide(lambda k: abs(deviation) <= math.hypot(k * e, model), replicas, face=face, n_tests=n_tests)
+    return v, math.hypot(shown_level(v, replicas, n_tests, face=face) * e, model), note
+
+
+def shown_level(verdict, replicas=None, n_tests: int = 1, *, face: float = 3.0) -> float:
+    """The level (in sigma) of the tolerance a row shows beside ``verdict``: face value for an inconclusive check,
+    else the Student-t level (:func:`decide`'s two levels)."""
     k_face, k_t = student_t_levels(replicas, face, n_tests)
-    return v, math.hypot((k_face if v == "inconclusive" else k_t) * e, model), note
+    return k_face if verdict == "inconclusive" else k_t
 
 
 #: the note that opens a fail's reason where the row's numbers alone do not show why it fails (the summary quotes it)
